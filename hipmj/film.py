@@ -1,0 +1,205 @@
+"""One film solve: state in, pressure, cavitated region, forces, friction out.
+
+`FilmSolver` owns the workspace of one grid (allocated once, reused by every solve, so a
+time-stepping loop allocates nothing per stage); `solve_film` is the one-call convenience.
+All quantities SI, vectors in the cup grid frame.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Fluid, Geometry, GridSpec, SolverOptions
+from .errors import ConfigError, FilmRupture, SolverError
+from .grid import CupGrid, minimum_film
+from .reynolds import kernels as K
+from .velocity import get_velocity_model
+
+
+@dataclass(frozen=True)
+class FilmState:
+    """Head kinematics in the grid frame: eccentricity e (m), head-centre velocity v
+    (m/s), angular velocity omega (rad/s)."""
+    e_m: np.ndarray
+    v_mps: np.ndarray
+    omega_radps: np.ndarray
+
+    @staticmethod
+    def of(e_m, v_mps=(0.0, 0.0, 0.0), omega_radps=(0.0, 0.0, 0.0)) -> "FilmState":
+        return FilmState(np.asarray(e_m, float), np.asarray(v_mps, float), np.asarray(omega_radps, float))
+
+
+@dataclass
+class FilmResult:
+    """Outcome of one solve. `pressure_Pa` (n_theta+1, n_phi+1) on the finest grid is a
+    view of the solver's workspace, valid until its next solve: `.copy()` to keep it."""
+    pressure_Pa: np.ndarray
+    force_N: np.ndarray            # fluid (pressure) force on the head, grid frame
+    friction_N: np.ndarray         # shear (friction) force on the head, grid frame
+    friction_torque_Nm: np.ndarray  # friction torque about the head centre, grid frame
+    hmin_m: float
+    hmin_theta_rad: float
+    hmin_phi_rad: float
+    pmax_Pa: float
+    pmax_theta_rad: float
+    pmax_phi_rad: float
+    cavitated_fraction: float      # share of interior nodes with p = 0
+    cycles: int
+    residual: float                # relative complementarity residual reached
+    work_units: float              # relaxation work in finest-grid sweeps
+    wall_s: float
+
+    @property
+    def cavitated(self) -> np.ndarray:
+        """Boolean mask of cavitated interior nodes (p == 0)."""
+        m = self.pressure_Pa <= 0.0
+        m[0, :] = m[-1, :] = m[:, 0] = m[:, -1] = False
+        return m
+
+    def copy(self) -> "FilmResult":
+        d = dict(self.__dict__)
+        d["pressure_Pa"] = self.pressure_Pa.copy()
+        return FilmResult(**d)
+
+
+class FilmSolver:
+    """Workspace and settings for repeated film solves on one grid."""
+
+    def __init__(self, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),
+                 grid: GridSpec = GridSpec(), options: SolverOptions = SolverOptions(),
+                 velocity_model: str = "goenka-booker", squeeze: bool = False):
+        self.geometry = geometry
+        self.fluid = fluid
+        self.gridspec = grid
+        self.options = options
+        self.velocity_model = get_velocity_model(velocity_model)
+        self.squeeze = bool(squeeze)
+        beta = np.deg2rad(grid.beta_deg)
+        if options.levels is None:
+            self.grid = CupGrid.full_depth(grid.n_theta, grid.n_phi, beta, options.coarsest)
+        else:
+            self.grid = CupGrid(grid.n_theta, grid.n_phi, beta, options.levels)
+        g = self.grid
+        ntot = int(g.node_offset[-1])
+        z = lambda: np.zeros(ntot)
+        self.p, self.f, self.f0 = z(), z(), z()
+        self.aE, self.aW, self.aN, self.aS = z(), z(), z(), z()
+        self.r, self.pold = z(), z()
+        self.ut_face, self.up_face = z(), z()
+        n0 = int(g.ni[0] * g.nj[0])
+        self.ut_node = np.zeros(n0)
+        self.up_node = np.zeros(n0)
+        m = int(max(g.nj.max(), g.ni.max()))
+        self._scratch = [np.zeros(m) for _ in range(7)]
+        self._act = np.zeros(m, np.bool_)
+        self._cnt = np.zeros(g.levels, np.int64)
+        self._history = np.zeros(options.max_cycles + 1)
+        self._integrals = np.zeros(13)
+        self._e = np.zeros(3)
+        self._v = np.zeros(3)
+        self._w = np.zeros(3)
+        # per-level views for the velocity-model kernels (made once)
+        self._vel_views = []
+        for l in range(g.levels):
+            ni, nj = int(g.ni[l]), int(g.nj[l])
+            o = int(g.node_offset[l])
+            th = g.level_theta(l)
+            ph = g.level_phi(l)
+            ut = self.ut_face[o:o + ni * nj].reshape(ni, nj)[: ni - 1, :]
+            up = self.up_face[o:o + ni * nj].reshape(ni, nj)[:, : nj - 1]
+            # the kernel writes both components; the unused one goes to a dummy array
+            self._vel_views.append((th[:-1] + 0.5 * g.dtheta[l], ph, ut, np.empty(ut.shape),
+                                    th, ph[:-1] + 0.5 * g.dphi[l], np.empty(up.shape), up))
+        self._theta0 = g.theta
+        self._phi0 = g.phi
+        self._ut_node2 = self.ut_node.reshape(g.shape)
+        self._up_node2 = self.up_node.reshape(g.shape)
+        self.has_solution = False
+        self.last_status = None
+
+    # ------------------------------------------------------------------ warm starts
+    @property
+    def pressure(self) -> np.ndarray:
+        """Finest-level pressure (Pa), a view of the workspace."""
+        n0 = int(self.grid.ni[0] * self.grid.nj[0])
+        return self.p[:n0].reshape(self.grid.shape)
+
+    def store_warm(self, out: np.ndarray):
+        """Copy the finest pressure into `out` (shape of `pressure`)."""
+        np.copyto(out, self.pressure)
+
+    def load_warm(self, p_init: np.ndarray):
+        np.copyto(self.pressure, p_init)
+        self.has_solution = True
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, state: FilmState, warm: bool = True) -> FilmResult:
+        """Solve the film for `state`; warm-start from the pressure in the workspace when
+        `warm` and a previous solution exists, otherwise full multigrid from zero."""
+        t0 = time.perf_counter()
+        geo, g, opt = self.geometry, self.grid, self.options
+        Rc, c, mu = geo.Rc_m, geo.c_m, self.fluid.mu_Pas
+        e, v, w = self._e, self._v, self._w
+        e[:] = state.e_m
+        v[:] = state.v_mps
+        w[:] = state.omega_radps
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+            raise ConfigError("state", f"non-finite state e={e}, v={v}, omega={w}", "pass finite numbers")
+        hmin, th_h, ph_h = minimum_film(c, e, g.beta_rad)
+        if hmin <= 0.0:
+            raise FilmRupture(f"film rupture: |e| = {np.linalg.norm(e) * 1e6:.4f} um reaches the clearance "
+                              f"c = {c * 1e6:.4f} um (hmin = {hmin * 1e6:.4g} um)", state=state)
+        kern = self.velocity_model.kernel
+        for (thh, ph, ut, dummy_up, th, phh, dummy_ut, up) in self._vel_views:
+            kern(thh, ph, Rc, c, e, v, w, ut, dummy_up)  # U_theta on theta faces
+            kern(th, phh, Rc, c, e, v, w, dummy_ut, up)  # U_phi on phi faces
+        K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset,
+                          g.sin_theta, g.cos_theta, g.sin_theta_half, g.cos_theta_half,
+                          g.sin_phi, g.cos_phi, g.sin_phi_half, g.cos_phi_half, g.dtheta, g.dphi,
+                          Rc, c, mu, e, v, self.squeeze, self.ut_face, self.up_face,
+                          self.aE, self.aW, self.aN, self.aS, self.f0)
+        fmg = not (warm and self.has_solution) and opt.full_multigrid
+        if not (warm and self.has_solution) and not opt.full_multigrid:
+            self.p[:] = 0.0
+        s = self._scratch
+        status, cycles, rel, work = K.mg_solve(
+            g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
+            self.aS, self.r, self.pold, opt.cavitation, opt.smoother == "line", opt.pre_sweeps,
+            opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol,
+            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], s[2], s[3], s[4], self._act,
+            s[5], s[6])
+        self.last_status = (status, cycles, rel)
+        if status != 0:
+            self.has_solution = False
+            what = "did not converge" if status == 1 else "diverged"
+            raise SolverError(f"film solver {what}: relative residual {rel:.3e} after {cycles} cycles "
+                              f"(tol {opt.tol:.1e}) at e = {e * 1e6} um, v = {v} m/s, omega = {w} rad/s",
+                              cycles=cycles, residual=rel)
+        self.has_solution = True
+        # surface velocity at the finest nodes, for the shear stress
+        kern(self._theta0, self._phi0, Rc, c, e, v, w, self._ut_node2, self._up_node2)
+        out = self._integrals
+        n0 = int(g.ni[0] * g.nj[0])
+        nj0 = int(g.nj[0])
+        K.film_integrals(int(g.ni[0]), nj0, g.sin_theta[: g.ni[0]], g.cos_theta[: g.ni[0]],
+                         g.sin_phi[:nj0], g.cos_phi[:nj0], g.dtheta[0], g.dphi[0], Rc, c, mu, e,
+                         self.p[:n0], self.ut_node, self.up_node, out)
+        ncav = out[12]
+        nint = (g.ni[0] - 2) * (g.nj[0] - 2)
+        return FilmResult(
+            pressure_Pa=self.pressure, force_N=out[0:3].copy(), friction_N=out[3:6].copy(),
+            friction_torque_Nm=out[6:9].copy(), hmin_m=hmin, hmin_theta_rad=th_h, hmin_phi_rad=ph_h,
+            pmax_Pa=float(out[9]), pmax_theta_rad=float(out[10] * g.dtheta[0]),
+            pmax_phi_rad=float(g.beta_rad + out[11] * g.dphi[0]),
+            cavitated_fraction=float(ncav / nint), cycles=int(cycles), residual=float(rel),
+            work_units=float(work), wall_s=time.perf_counter() - t0)
+
+
+def solve_film(state: FilmState, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),
+               grid: GridSpec = GridSpec(), options: SolverOptions = SolverOptions(),
+               velocity_model: str = "goenka-booker", squeeze: bool = False) -> FilmResult:
+    """One cold solve (allocates a workspace; use FilmSolver for repeated solves)."""
+    solver = FilmSolver(geometry, fluid, grid, options, velocity_model, squeeze)
+    return solver.solve(state, warm=False).copy()

@@ -1,0 +1,327 @@
+"""Time-series CSV of a gait run, atomic file writes, results folder, environment versions.
+
+One accepted integration step = one record (``RECORD_DTYPE``, SI units). The CSV shows the
+records in the units named in each column (``SERIES_COLUMNS``); every vector is in the cup
+grid frame (theta polar from +z, phi from beta).
+
+Crash safety: ``SeriesWriter.append`` writes one block of records, flushes and fsyncs, so a
+crash loses at most the block being written; ``read_series`` skips a torn last line.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import shutil
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hipmj.errors import HipmjError
+
+__all__ = [
+    "SERIES_COLUMNS",
+    "RECORD_DTYPE",
+    "HEADER_COMMENT",
+    "record_to_row",
+    "SeriesWriter",
+    "read_series",
+    "series_to_records",
+    "write_json_atomic",
+    "write_text_atomic",
+    "prepare_results_dir",
+    "environment_versions",
+]
+
+_UM = 1e-6  # m per micrometre
+_MPA = 1e6  # Pa per megapascal
+
+SERIES_COLUMNS: list[str] = [
+    "time_s",
+    "e_x_um", "e_y_um", "e_z_um",
+    "v_x_mps", "v_y_mps", "v_z_mps",
+    "fluid_x_N", "fluid_y_N", "fluid_z_N",
+    "friction_x_N", "friction_y_N", "friction_z_N",
+    "friction_N",
+    "load_x_N", "load_y_N", "load_z_N",
+    "hmin_um", "pmax_MPa", "step_s", "solver_cycles", "film_solves",
+]
+
+_INT_COLUMNS = frozenset({"solver_cycles", "film_solves"})
+
+RECORD_DTYPE = np.dtype([
+    ("time_s", np.float64),
+    ("e_m", np.float64, (3,)),         # eccentricity (head centre - cup centre), grid frame
+    ("v_mps", np.float64, (3,)),       # head-centre velocity, grid frame
+    ("fluid_N", np.float64, (3,)),     # pressure force on the head, grid frame
+    ("friction_N", np.float64, (3,)),  # shear force on the head, grid frame
+    ("load_N", np.float64, (3,)),      # physiological load, grid frame
+    ("hmin_m", np.float64),
+    ("pmax_Pa", np.float64),
+    ("step_s", np.float64),
+    ("solver_cycles", np.int64),
+    ("film_solves", np.int64),
+])
+
+HEADER_COMMENT = "# hipmj time series; units in column names; frame: cup grid frame"
+
+
+def record_to_row(rec) -> list[float]:
+    """One record (a ``RECORD_DTYPE`` element) as the CSV row, in the column units.
+
+    Lengths m -> um, pressure Pa -> MPa; the counts come back as Python ints.
+    """
+    e = np.asarray(rec["e_m"], dtype=np.float64)
+    v = np.asarray(rec["v_mps"], dtype=np.float64)
+    fl = np.asarray(rec["fluid_N"], dtype=np.float64)
+    fr = np.asarray(rec["friction_N"], dtype=np.float64)
+    ld = np.asarray(rec["load_N"], dtype=np.float64)
+    row: list[float] = [float(rec["time_s"])]
+    row += [float(x) / _UM for x in e]
+    row += [float(x) for x in v]
+    row += [float(x) for x in fl]
+    row += [float(x) for x in fr]
+    row.append(math.sqrt(float(fr[0]) ** 2 + float(fr[1]) ** 2 + float(fr[2]) ** 2))
+    row += [float(x) for x in ld]
+    row.append(float(rec["hmin_m"]) / _UM)
+    row.append(float(rec["pmax_Pa"]) / _MPA)
+    row.append(float(rec["step_s"]))
+    row.append(int(rec["solver_cycles"]))
+    row.append(int(rec["film_solves"]))
+    return row
+
+
+def _fmt(x) -> str:
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    return repr(float(x))  # shortest string that round-trips exactly
+
+
+class SeriesWriter:
+    """Append-only CSV writer of the time series.
+
+    >>> with SeriesWriter(out / "series.csv") as w:
+    ...     w.append(block)          # structured array of RECORD_DTYPE
+
+    Each ``append`` writes, flushes and (by default) fsyncs the block.
+    """
+
+    def __init__(self, path, fsync: bool = True):
+        self.path = Path(path)
+        self.fsync = fsync
+        self.rows_written = 0
+        try:
+            self._f = open(self.path, "w", encoding="utf-8", newline="\n")
+        except OSError as exc:
+            raise HipmjError(f"cannot create the time-series file {self.path}: {exc}") from exc
+        self._f.write(HEADER_COMMENT + "\n")
+        self._f.write(",".join(SERIES_COLUMNS) + "\n")
+        self._sync()
+
+    def _sync(self) -> None:
+        self._f.flush()
+        if self.fsync:
+            os.fsync(self._f.fileno())
+
+    @property
+    def closed(self) -> bool:
+        return self._f.closed
+
+    def append(self, records_block) -> int:
+        """Write a block of records (structured array, or one record); returns rows written."""
+        if self._f.closed:
+            raise HipmjError(f"SeriesWriter for {self.path} is closed; cannot append")
+        block = np.atleast_1d(np.asarray(records_block))
+        names = block.dtype.names or ()
+        missing = [n for n in RECORD_DTYPE.names if n not in names]
+        if missing:
+            raise HipmjError(
+                f"SeriesWriter.append needs records of RECORD_DTYPE; missing fields {missing}"
+            )
+        lines = [",".join(_fmt(x) for x in record_to_row(rec)) for rec in block]
+        if lines:
+            self._f.write("\n".join(lines) + "\n")
+            self._sync()
+        self.rows_written += len(lines)
+        return len(lines)
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._sync()
+            self._f.close()
+
+    def __enter__(self) -> "SeriesWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+
+def read_series(path) -> dict[str, np.ndarray]:
+    """Read a series CSV back: column name -> 1-D array (float64; the counts int64).
+
+    Comment lines (``#``) are skipped; a torn last line (crash while writing) is dropped.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise HipmjError(f"cannot read the time-series file {path}: {exc}") from exc
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise HipmjError(f"{path} has no header row; is it a hipmj time series?")
+    header = [h.strip() for h in lines[0].split(",")]
+    rows: list[list[float]] = []
+    for k, ln in enumerate(lines[1:], start=2):
+        parts = ln.split(",")
+        if len(parts) != len(header):
+            if k == len(lines):  # torn last line
+                break
+            raise HipmjError(f"{path}: row {k} has {len(parts)} fields, header has {len(header)}")
+        try:
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            if k == len(lines):
+                break
+            raise HipmjError(f"{path}: row {k} is not numeric: {ln[:80]!r}") from None
+    data = np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
+    out: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        col = data[:, j].copy()
+        out[name] = col.astype(np.int64) if name in _INT_COLUMNS else col
+    return out
+
+
+def series_to_records(series: dict[str, np.ndarray]) -> np.ndarray:
+    """Inverse of the CSV unit conversion: a ``read_series`` dict -> RECORD_DTYPE array (SI)."""
+    n = len(series["time_s"])
+    rec = np.zeros(n, dtype=RECORD_DTYPE)
+    rec["time_s"] = series["time_s"]
+    for field, prefix, unit, suffix in [
+        ("e_m", "e", _UM, "um"), ("v_mps", "v", 1.0, "mps"), ("fluid_N", "fluid", 1.0, "N"),
+        ("friction_N", "friction", 1.0, "N"), ("load_N", "load", 1.0, "N"),
+    ]:
+        for c, ax in enumerate("xyz"):
+            rec[field][:, c] = series[f"{prefix}_{ax}_{suffix}"] * unit
+    rec["hmin_m"] = series["hmin_um"] * _UM
+    rec["pmax_Pa"] = series["pmax_MPa"] * _MPA
+    rec["step_s"] = series["step_s"]
+    rec["solver_cycles"] = series["solver_cycles"]
+    rec["film_solves"] = series["film_solves"]
+    return rec
+
+
+# --------------------------------------------------------------------------- atomic writes
+def _json_default(obj: Any):
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"object of type {type(obj).__name__} is not JSON serialisable")
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically: temp file in the same folder, fsync, os.replace."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    _fsync_dir(folder)
+    return path
+
+
+def write_json_atomic(path, obj) -> Path:
+    """JSON (indent 2, numpy scalars/arrays and Paths converted) written atomically."""
+    text = json.dumps(obj, indent=2, default=_json_default) + "\n"
+    return write_text_atomic(path, text)
+
+
+# --------------------------------------------------------------------------- results folder
+def prepare_results_dir(path, force: bool = False) -> Path:
+    """Create the results folder; a non-empty one is refused unless ``force`` (then cleared).
+
+    A results folder never mixes two runs. With ``force`` the folder's contents are deleted,
+    except that the current working directory, its ancestors and the home folder are never
+    cleared.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise HipmjError(f"results path {path} exists and is not a folder; choose another folder")
+    if path.is_dir() and any(path.iterdir()):
+        if not force:
+            raise HipmjError(
+                f"results folder {path} is not empty; pass --force to overwrite it "
+                f"or choose another folder (a results folder never mixes two runs)"
+            )
+        resolved = path.resolve()
+        cwd = Path.cwd().resolve()
+        protected = {Path(resolved.anchor), Path.home().resolve()}
+        if resolved in protected or resolved == cwd or resolved in cwd.parents:
+            raise HipmjError(
+                f"refusing to clear {resolved} (it is the working folder, one of its parents, "
+                f"the home folder or a root); choose a dedicated results folder"
+            )
+        for child in path.iterdir():
+            if child.is_dir() and not child.is_symlink():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HipmjError(f"cannot create results folder {path}: {exc}") from exc
+    return path
+
+
+def environment_versions() -> dict[str, str | None]:
+    """Versions of hipmj, Python and the scientific stack (None where not installed)."""
+    out: dict[str, str | None] = {}
+    try:
+        out["hipmj"] = metadata.version("hipmj")
+    except metadata.PackageNotFoundError:
+        try:
+            from hipmj import __version__ as v
+        except ImportError:  # pragma: no cover
+            v = None
+        out["hipmj"] = v
+    out["python"] = platform.python_version()
+    for dist in ("numpy", "scipy", "numba", "mujoco", "rerun-sdk", "matplotlib"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    return out

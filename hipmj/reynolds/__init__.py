@@ -1,0 +1,1 @@
+"""The Reynolds solver: numba kernels (kernels.py) and the multigrid driver (multigrid.py)."""

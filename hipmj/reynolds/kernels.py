@@ -1,0 +1,451 @@
+"""Every numba kernel of the Reynolds solver, in one place.
+
+Discretisation (physics notes, point 1: the conservative form of Eq. 3). Multiplying the
+spherical Reynolds equation by Rc^2 sin(theta) gives
+
+    d/dt( sin t G dp/dt ) + (1/sin t) d/dp( G dp/dp )
+        = (Rc/2) [ d(h U_t sin t)/dt + d(h U_p)/dp ] + Rc^2 sin t dh/dt,   G = h^3 / (12 mu)
+
+(t = theta, p = phi). A vertex-centred finite-volume stencil with h evaluated exactly at
+the cell faces (Eq. 15) gives, at interior node (i, j),
+
+    aE (p[i+1,j] - p) + aW (p[i-1,j] - p) + aN (p[i,j+1] - p) + aS (p[i,j-1] - p) = RHS
+    aE = sin t_{i+1/2} G_{i+1/2,j} / dt^2       aN = G_{i,j+1/2} / (sin t_i dp^2)
+
+second-order accurate. hipmj stores it as A p = f with A = -(left side), an M-matrix,
+and f = -RHS. Swift-Stieber cavitation is the complementarity problem
+p >= 0, A p - f >= 0, p (A p - f) = 0, solved by projected (line) Gauss-Seidel inside a
+full-approximation-scheme multigrid (Brandt & Cryer's projected FAS).
+
+Levels live in flat arrays: level l's node (i, j) is at index node_offset[l] + i * nj[l] + j;
+1-D theta arrays at theta_offset[l] + i, phi arrays at phi_offset[l] + j. Row i of a
+theta-face array holds face i+1/2, column j of a phi-face array holds face j+1/2.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+# --------------------------------------------------------------------------- assembly
+@njit(cache=True)
+def assemble_levels(L, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, cph,
+                    dth, dph, Rc, c, mu, e, v, squeeze, ut_face, up_face,
+                    aE, aW, aN, aS, f0):
+    """Coefficients and native right-hand side of every level (rows of rim nodes are zero)."""
+    ex, ey, ez = e[0], e[1], e[2]
+    vx, vy, vz = v[0], v[1], v[2]
+    k12 = 1.0 / (12.0 * mu)
+    for l in range(L):
+        n_i = ni[l]
+        n_j = nj[l]
+        o = noff[l]
+        ot = toff[l]
+        op = poff[l]
+        dt = dth[l]
+        dp = dph[l]
+        cdt = k12 / (dt * dt)
+        cdp = k12 / (dp * dp)
+        for i in range(n_i):
+            for j in range(n_j):
+                idx = o + i * n_j + j
+                if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
+                    aE[idx] = 0.0
+                    aW[idx] = 0.0
+                    aN[idx] = 0.0
+                    aS[idx] = 0.0
+                    f0[idx] = 0.0
+                    continue
+                s = st[ot + i]
+                sE = sth[ot + i]
+                sW = sth[ot + i - 1]
+                # Eq. 15 at the four faces
+                hE = c - (ex * sE * cp[op + j] + ey * sE * sp[op + j] + ez * cth[ot + i])
+                hW = c - (ex * sW * cp[op + j] + ey * sW * sp[op + j] + ez * cth[ot + i - 1])
+                hN = c - (ex * s * cph[op + j] + ey * s * sph[op + j] + ez * ct[ot + i])
+                hS = c - (ex * s * cph[op + j - 1] + ey * s * sph[op + j - 1] + ez * ct[ot + i])
+                aE[idx] = sE * hE * hE * hE * cdt
+                aW[idx] = sW * hW * hW * hW * cdt
+                aN[idx] = hN * hN * hN * cdp / s
+                aS[idx] = hS * hS * hS * cdp / s
+                utE = ut_face[o + i * n_j + j]
+                utW = ut_face[o + (i - 1) * n_j + j]
+                upN = up_face[o + i * n_j + j]
+                upS = up_face[o + i * n_j + j - 1]
+                rhs = 0.5 * Rc * ((hE * utE * sE - hW * utW * sW) / dt + (hN * upN - hS * upS) / dp)
+                if squeeze:
+                    # dh/dt = -(V_Ob . e_r): the squeeze term the paper drops
+                    erx = s * cp[op + j]
+                    ery = s * sp[op + j]
+                    erz = ct[ot + i]
+                    rhs += Rc * Rc * s * (-(vx * erx + vy * ery + vz * erz))
+                f0[idx] = -rhs
+
+
+# --------------------------------------------------------------------------- smoothers
+@njit(cache=True)
+def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, act, cpr, dpr):
+    """Exact solve of row i (a line of constant theta, along phi) with cavitation handled
+    as a 1-D complementarity problem by a primal-dual active set (not a clamp)."""
+    m = n_j - 2
+    base = o + i * n_j
+    for k in range(m):
+        idx = base + k + 1
+        lo[k] = -aS[idx]
+        di[k] = aE[idx] + aW[idx] + aN[idx] + aS[idx]
+        upc[k] = -aN[idx]
+        rhs[k] = f[idx] + aE[idx] * p[idx + n_j] + aW[idx] * p[idx - n_j]
+        act[k] = cav and p[idx] <= 0.0
+    for it in range(8):
+        # Thomas algorithm with active rows fixed at zero
+        for k in range(m):
+            if act[k]:
+                a_k, b_k, c_k, d_k = 0.0, 1.0, 0.0, 0.0
+            else:
+                a_k, b_k, c_k, d_k = lo[k], di[k], upc[k], rhs[k]
+            if k == 0:
+                a_k = 0.0
+            if k == m - 1:
+                c_k = 0.0
+            if k == 0:
+                cpr[k] = c_k / b_k
+                dpr[k] = d_k / b_k
+            else:
+                den = b_k - a_k * cpr[k - 1]
+                cpr[k] = c_k / den
+                dpr[k] = (d_k - a_k * dpr[k - 1]) / den
+        x[m - 1] = dpr[m - 1]
+        for k in range(m - 2, -1, -1):
+            x[k] = dpr[k] - cpr[k] * x[k + 1]
+        if not cav:
+            break
+        changed = False
+        for k in range(m):
+            if act[k]:
+                xl = x[k - 1] if k > 0 else 0.0
+                xr = x[k + 1] if k < m - 1 else 0.0
+                if rhs[k] - lo[k] * xl - upc[k] * xr > 0.0:
+                    act[k] = False
+                    changed = True
+            elif x[k] < 0.0:
+                act[k] = True
+                changed = True
+        if not changed:
+            break
+    for k in range(m):
+        xv = x[k]
+        if cav and (act[k] or xv < 0.0):
+            xv = 0.0
+        p[base + k + 1] = xv
+
+
+@njit(cache=True)
+def smooth(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, line, sweeps, reverse,
+           lo, di, upc, rhs, x, act, cpr, dpr):
+    """`sweeps` Gauss-Seidel sweeps over the interior: line relaxation along phi (exact
+    tridiagonal solve per theta row) when `line`, else pointwise; projected onto p >= 0
+    when `cav`. `reverse` runs the rows backwards (for a symmetric cycle)."""
+    for s in range(sweeps):
+        for ii in range(1, n_i - 1):
+            i = n_i - 1 - ii if reverse else ii
+            if line:
+                _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, act, cpr, dpr)
+            else:
+                for jj in range(1, n_j - 1):
+                    j = n_j - 1 - jj if reverse else jj
+                    idx = o + i * n_j + j
+                    d = aE[idx] + aW[idx] + aN[idx] + aS[idx]
+                    val = (f[idx] + aE[idx] * p[idx + n_j] + aW[idx] * p[idx - n_j]
+                           + aN[idx] * p[idx + 1] + aS[idx] * p[idx - 1]) / d
+                    if cav and val < 0.0:
+                        val = 0.0
+                    p[idx] = val
+
+
+@njit(cache=True)
+def residual(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, r):
+    """Complementarity residual r = f - A p (where p > 0), max(f - A p, 0) where p = 0;
+    returns its squared 2-norm."""
+    ss = 0.0
+    for i in range(n_i):
+        for j in range(n_j):
+            idx = o + i * n_j + j
+            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
+                r[idx] = 0.0
+                continue
+            rv = f[idx] - ((aE[idx] + aW[idx] + aN[idx] + aS[idx]) * p[idx]
+                           - aE[idx] * p[idx + n_j] - aW[idx] * p[idx - n_j]
+                           - aN[idx] * p[idx + 1] - aS[idx] * p[idx - 1])
+            if cav and p[idx] <= 0.0 and rv < 0.0:
+                rv = 0.0
+            r[idx] = rv
+            ss += rv * rv
+    return ss
+
+
+@njit(cache=True)
+def norm2(o, n, a):
+    ss = 0.0
+    for k in range(n):
+        ss += a[o + k] * a[o + k]
+    return ss
+
+
+# --------------------------------------------------------------------------- transfers
+@njit(cache=True)
+def restrict_fas(oF, niF, njF, oC, niC, njC, p, r, aE, aW, aN, aS, f, pold, cav):
+    """FAS restriction: pold_C = injection of p_F, f_C = A_C pold_C + full-weighted r_F."""
+    for I in range(niC):
+        for J in range(njC):
+            iC = oC + I * njC + J
+            iF = oF + (2 * I) * njF + 2 * J
+            pold[iC] = p[iF]
+            p[iC] = p[iF]
+    for I in range(1, niC - 1):
+        for J in range(1, njC - 1):
+            iC = oC + I * njC + J
+            iF = oF + (2 * I) * njF + 2 * J
+            rw = (4.0 * r[iF] + 2.0 * (r[iF - 1] + r[iF + 1] + r[iF - njF] + r[iF + njF])
+                  + r[iF - njF - 1] + r[iF - njF + 1] + r[iF + njF - 1] + r[iF + njF + 1]) / 16.0
+            Ap = ((aE[iC] + aW[iC] + aN[iC] + aS[iC]) * pold[iC] - aE[iC] * pold[iC + njC]
+                  - aW[iC] * pold[iC - njC] - aN[iC] * pold[iC + 1] - aS[iC] * pold[iC - 1])
+            f[iC] = Ap + rw
+            if cav and pold[iC] <= 0.0:
+                # truncation: a coarse node injected from a cavitated fine node stays
+                # cavitated on the coarse level (its correction is zero); the coarse
+                # grid corrects the pressurised region only and the fine smoother moves
+                # the free boundary (Kornhuber's truncated monotone multigrid)
+                f[iC] = -1e300
+    for I in range(niC):
+        for J in range(njC):
+            if I == 0 or J == 0 or I == niC - 1 or J == njC - 1:
+                f[oC + I * njC + J] = 0.0
+
+
+@njit(cache=True)
+def prolong_correct(oC, niC, njC, oF, niF, njF, p, pold, cav, as_solution):
+    """Bilinear interpolation from the coarse level: the FAS correction p_C - pold_C added
+    to p_F (as_solution False) or p_C itself written to p_F (as_solution True, full
+    multigrid); projected onto p >= 0 when `cav`."""
+    for i in range(1, niF - 1):
+        I0 = i // 2
+        wi = 0.5 * (i % 2)
+        for j in range(1, njF - 1):
+            J0 = j // 2
+            wj = 0.5 * (j % 2)
+            a00 = oC + I0 * njC + J0
+            e00 = p[a00]
+            if not as_solution:
+                e00 -= pold[a00]
+            val = (1.0 - wi) * (1.0 - wj) * e00
+            if wj > 0.0:
+                a01 = a00 + 1
+                e01 = p[a01] if as_solution else p[a01] - pold[a01]
+                val += (1.0 - wi) * wj * e01
+            if wi > 0.0:
+                a10 = a00 + njC
+                e10 = p[a10] if as_solution else p[a10] - pold[a10]
+                val += wi * (1.0 - wj) * e10
+                if wj > 0.0:
+                    a11 = a10 + 1
+                    e11 = p[a11] if as_solution else p[a11] - pold[a11]
+                    val += wi * wj * e11
+            idx = oF + i * njF + j
+            if as_solution:
+                nv = val
+            elif cav and p[idx] <= 0.0:
+                # no coarse correction inside the cavitated region: the interpolated
+                # correction is not valid across the free boundary (Venner & Lubrecht);
+                # the smoother moves the boundary
+                continue
+            else:
+                nv = p[idx] + val
+            if cav and nv < 0.0:
+                nv = 0.0
+            p[idx] = nv
+
+
+# --------------------------------------------------------------------------- the cycle
+@njit(cache=True)
+def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
+             gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr):
+    """One multigrid cycle from level `top` (V for gamma = 1, W for gamma = 2), written
+    without recursion. Returns the work done in fine-grid work units (one sweep on
+    level 0 = 1)."""
+    n0 = ni[0] * nj[0]
+    work = 0.0
+    for k in range(L):
+        cnt[k] = 0
+    l = top
+    descend = True
+    while True:
+        if descend:
+            if l == L - 1:
+                smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, coarse_sweeps, False,
+                       lo, di, upc, rhs, x, act, cpr, dpr)
+                work += coarse_sweeps * ni[l] * nj[l] / n0
+                descend = False
+            else:
+                smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, nu1, False,
+                       lo, di, upc, rhs, x, act, cpr, dpr)
+                residual(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, r)
+                work += (nu1 + 1) * ni[l] * nj[l] / n0
+                restrict_fas(noff[l], ni[l], nj[l], noff[l + 1], ni[l + 1], nj[l + 1],
+                             p, r, aE, aW, aN, aS, f, pold, cav)
+                l += 1
+                continue
+        # the cycle on level l has just finished
+        if l == top:
+            break
+        cnt[l] += 1
+        if cnt[l] < gamma and l < L - 1:
+            descend = True
+            continue
+        cnt[l] = 0
+        prolong_correct(noff[l], ni[l], nj[l], noff[l - 1], ni[l - 1], nj[l - 1], p, pold, cav, False)
+        l -= 1
+        smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, nu2, True,
+               lo, di, upc, rhs, x, act, cpr, dpr)
+        work += (nu2 + 1) * ni[l] * nj[l] / n0
+    return work
+
+
+@njit(cache=True)
+def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2, gamma,
+             coarse_sweeps, tol, max_cycles, fmg, history, cnt, lo, di, upc, rhs, x, act, cpr, dpr):
+    """Solve the finest level to relative complementarity residual `tol` (2-norm of r over
+    2-norm of f0). `fmg`: start with full multigrid from the coarsest level (cold start);
+    otherwise cycle from the pressure already in p (warm start).
+
+    Returns (status, cycles, relative residual, work units); status 0 converged,
+    1 not converged within max_cycles, 2 diverged or not finite. history[k] holds the
+    relative residual after cycle k.
+    """
+    n0 = ni[0] * nj[0]
+    fn = np.sqrt(norm2(noff[0], n0, f0))
+    work = 0.0
+    if fn == 0.0:
+        for k in range(n0):
+            p[k] = 0.0
+        return 0, 0, 0.0, 0.0
+    for k in range(n0):
+        f[k] = f0[k]
+    if fmg and L > 1:
+        lc = L - 1
+        nlc = ni[lc] * nj[lc]
+        for k in range(nlc):
+            p[noff[lc] + k] = 0.0
+            f[noff[lc] + k] = f0[noff[lc] + k]
+        smooth(noff[lc], ni[lc], nj[lc], p, f, aE, aW, aN, aS, cav, line, coarse_sweeps, False,
+               lo, di, upc, rhs, x, act, cpr, dpr)
+        for l in range(L - 2, -1, -1):
+            prolong_correct(noff[l + 1], ni[l + 1], nj[l + 1], noff[l], ni[l], nj[l], p, pold, cav, True)
+            nl = ni[l] * nj[l]
+            for k in range(nl):
+                f[noff[l] + k] = f0[noff[l] + k]
+            for j in range(nj[l]):  # rim rows
+                p[noff[l] + j] = 0.0
+                p[noff[l] + (ni[l] - 1) * nj[l] + j] = 0.0
+            for i in range(ni[l]):
+                p[noff[l] + i * nj[l]] = 0.0
+                p[noff[l] + i * nj[l] + nj[l] - 1] = 0.0
+            work += mg_cycle(l, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
+                             gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr)
+    rel = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
+    cycles = 0
+    while rel > tol:
+        if cycles >= max_cycles:
+            return 1, cycles, rel, work
+        if L > 1:
+            work += mg_cycle(0, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
+                             gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr)
+        else:
+            smooth(0, ni[0], nj[0], p, f, aE, aW, aN, aS, cav, line, nu1 + nu2, False,
+                   lo, di, upc, rhs, x, act, cpr, dpr)
+            work += nu1 + nu2
+        rel_new = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
+        history[cycles] = rel_new
+        cycles += 1
+        if not np.isfinite(rel_new) or rel_new > 1e6 * max(rel, 1.0):
+            return 2, cycles, rel_new, work
+        rel = rel_new
+    return 0, cycles, rel, work
+
+
+# --------------------------------------------------------------------------- integrals
+@njit(cache=True)
+def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, out):
+    """Force and friction on the head from the finest-level pressure p (Pa) and surface
+    velocity (ut, up) (m/s) at the nodes, trapezoidal rule (second order).
+
+    out[0:3]  fluid (pressure) force on the head, N: -Rc^2 int p e_r sin t dt dp (Eq. 16,
+              physical sign: away from the thin film)
+    out[3:6]  friction force on the head, N: -Rc^2 int tau sin t dt dp (Eqs. 17-22),
+              tau = mu U/h + (h/2) grad p, full-film shear over the whole cup
+    out[6:9]  friction torque about the head centre, N m: int ((Rc - h) e_r - e) x dF
+    out[9]    pmax (Pa), out[10], out[11] its theta, phi node index, out[12] number of
+              cavitated interior nodes (p == 0)
+    """
+    for k in range(13):
+        out[k] = 0.0
+    pmax = -1.0
+    imax = 0
+    jmax = 0
+    ncav = 0
+    w0 = dt * dp
+    for i in range(n_i):
+        wi = 0.5 if (i == 0 or i == n_i - 1) else 1.0
+        s = st[i]
+        cth = ct[i]
+        for j in range(n_j):
+            wj = 0.5 if (j == 0 or j == n_j - 1) else 1.0
+            idx = i * n_j + j
+            pij = p[idx]
+            if pij > pmax:
+                pmax = pij
+                imax = i
+                jmax = j
+            if 0 < i < n_i - 1 and 0 < j < n_j - 1 and pij <= 0.0:
+                ncav += 1
+            erx = s * cp[j]
+            ery = s * sp[j]
+            erz = cth
+            w = wi * wj * w0 * Rc * Rc
+            # pressure force
+            ws = w * s
+            out[0] -= pij * erx * ws
+            out[1] -= pij * ery * ws
+            out[2] -= pij * erz * ws
+            # shear stress on the head surface (Eqs. 17-18) times sin(theta)
+            h = c - (e[0] * erx + e[1] * ery + e[2] * erz)
+            if i == 0:
+                dpt = (-3.0 * p[idx] + 4.0 * p[idx + n_j] - p[idx + 2 * n_j]) / (2.0 * dt)
+            elif i == n_i - 1:
+                dpt = (3.0 * p[idx] - 4.0 * p[idx - n_j] + p[idx - 2 * n_j]) / (2.0 * dt)
+            else:
+                dpt = (p[idx + n_j] - p[idx - n_j]) / (2.0 * dt)
+            if j == 0:
+                dpp = (-3.0 * p[idx] + 4.0 * p[idx + 1] - p[idx + 2]) / (2.0 * dp)
+            elif j == n_j - 1:
+                dpp = (3.0 * p[idx] - 4.0 * p[idx - 1] + p[idx - 2]) / (2.0 * dp)
+            else:
+                dpp = (p[idx + 1] - p[idx - 1]) / (2.0 * dp)
+            tt_s = mu * ut[idx] / h * s + h / (2.0 * Rc) * dpt * s  # tau_theta sin t
+            tp_s = mu * up[idx] / h * s + h / (2.0 * Rc) * dpp      # tau_phi sin t
+            # e_theta = (ct cp, ct sp, -st), e_phi = (-sp, cp, 0)
+            fx = -w * (tt_s * cth * cp[j] - tp_s * sp[j])
+            fy = -w * (tt_s * cth * sp[j] + tp_s * cp[j])
+            fz = -w * (-tt_s * s)
+            out[3] += fx
+            out[4] += fy
+            out[5] += fz
+            ax = (Rc - h) * erx - e[0]
+            ay = (Rc - h) * ery - e[1]
+            az = (Rc - h) * erz - e[2]
+            out[6] += ay * fz - az * fy
+            out[7] += az * fx - ax * fz
+            out[8] += ax * fy - ay * fx
+    out[9] = pmax
+    out[10] = imax
+    out[11] = jmax
+    out[12] = ncav

@@ -1,0 +1,102 @@
+"""Surface velocity models: the head-surface velocity (U_theta, U_phi) that drags the
+lubricant, on any (theta, phi) tensor grid of the cup (grid frame, m/s).
+
+A model is a numba kernel with the signature
+
+    kernel(theta (a,), phi (b,), Rc, c, e (3,), v (3,), omega (3,), out_ut (a, b), out_up (a, b))
+
+(radians, metres, m/s, rad/s; e and v the head-centre eccentricity and velocity, omega
+the head's angular velocity, all in the grid frame). Register a new one with
+`register_velocity_model(name, kernel, description)`: the solver looks models up by name
+and never needs to change.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+from .errors import ConfigError
+
+
+@njit(cache=True)
+def goenka_booker(theta, phi, Rc, c, e, v, omega, out_ut, out_up):
+    """Goenka & Booker (1980), rotation only: U = Rc * Omega x e_r, tangential part (Eqs. 4-5)."""
+    wx, wy, wz = omega[0], omega[1], omega[2]
+    for i in range(theta.shape[0]):
+        st = np.sin(theta[i])
+        ct = np.cos(theta[i])
+        for j in range(phi.shape[0]):
+            sp = np.sin(phi[j])
+            cp = np.cos(phi[j])
+            out_ut[i, j] = Rc * (-wx * sp + wy * cp)  # Eq. 4
+            out_up[i, j] = Rc * (-wx * cp * ct - wy * sp * ct + wz * st)  # Eq. 5
+
+
+@njit(cache=True)
+def modified(theta, phi, Rc, c, e, v, omega, out_ut, out_up):
+    """The paper's modified terms: translation plus rotation about the head centre (Eqs. 6-14).
+
+    V_Q1 = V_Ob + Omega x ((Rc - h) e_r - e) (Eqs. 7, 9-12); its normal part (Eq. 13) is
+    removed (Eq. 14); U_theta = V.e_theta, U_phi = V.e_phi (Eq. 6).
+    """
+    for i in range(theta.shape[0]):
+        st = np.sin(theta[i])
+        ct = np.cos(theta[i])
+        for j in range(phi.shape[0]):
+            sp = np.sin(phi[j])
+            cp = np.cos(phi[j])
+            erx, ery, erz = st * cp, st * sp, ct
+            h = c - (e[0] * erx + e[1] * ery + e[2] * erz)  # Eq. 15
+            rx = (Rc - h) * erx - e[0]  # Eq. 12: Ob -> Q1
+            ry = (Rc - h) * ery - e[1]
+            rz = (Rc - h) * erz - e[2]
+            vx = v[0] + omega[1] * rz - omega[2] * ry  # Eqs. 7, 9
+            vy = v[1] + omega[2] * rx - omega[0] * rz
+            vz = v[2] + omega[0] * ry - omega[1] * rx
+            # e_theta = (ct cp, ct sp, -st), e_phi = (-sp, cp, 0); both normal to e_r,
+            # so projecting onto them removes the normal part (Eqs. 13-14) exactly.
+            out_ut[i, j] = vx * ct * cp + vy * ct * sp - vz * st
+            out_up[i, j] = -vx * sp + vy * cp
+
+
+@dataclass(frozen=True)
+class VelocityModel:
+    name: str
+    kernel: Callable
+    description: str
+
+    def evaluate(self, theta, phi, Rc, c, e, v, omega):
+        """(U_theta, U_phi) in m/s on the tensor grid theta x phi (allocates; not for loops)."""
+        theta = np.ascontiguousarray(theta, float)
+        phi = np.ascontiguousarray(phi, float)
+        ut = np.empty((theta.size, phi.size))
+        up = np.empty_like(ut)
+        self.kernel(theta, phi, float(Rc), float(c), np.asarray(e, float), np.asarray(v, float),
+                    np.asarray(omega, float), ut, up)
+        return ut, up
+
+
+VELOCITY_MODELS: dict[str, VelocityModel] = {}
+
+
+def register_velocity_model(name: str, kernel: Callable, description: str) -> VelocityModel:
+    model = VelocityModel(name, kernel, description)
+    VELOCITY_MODELS[name] = model
+    return model
+
+
+def get_velocity_model(name: str) -> VelocityModel:
+    try:
+        return VELOCITY_MODELS[name]
+    except KeyError:
+        raise ConfigError("velocity_model", f"unknown velocity model {name!r}",
+                          f"choose one of {sorted(VELOCITY_MODELS)}") from None
+
+
+register_velocity_model("goenka-booker", goenka_booker,
+                        "Goenka & Booker (1980): head rotation only (Eqs. 4-5)")
+register_velocity_model("modified", modified,
+                        "the paper's modified terms: head-centre translation plus rotation (Eqs. 6-14)")
