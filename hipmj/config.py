@@ -94,3 +94,321 @@ class SolverOptions:
         if self.pre_sweeps + self.post_sweeps < 1:
             raise ConfigError("solver.pre_sweeps", "pre_sweeps + post_sweeps must be >= 1", "use 1 and 1")
         _positive("solver.tol", self.tol, "a relative residual such as 1e-8")
+
+
+# ============================================================================ run config
+DYNAMICS_MODES = ("massless", "inertial")
+INITIAL_MODES = ("equilibrium", "given")
+FRAMES = ("anatomical", "grid")
+
+
+def _vec3(name: str, value, fix: str) -> tuple:
+    try:
+        t = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ConfigError(name, f"must be a list of three numbers, got {value!r}", fix) from None
+    if len(t) != 3 or not all(math.isfinite(x) for x in t):
+        raise ConfigError(name, f"must be three finite numbers, got {value!r}", fix)
+    return t
+
+
+def _check_type(name, value, types, fix):
+    if isinstance(value, bool) and bool not in types:
+        raise ConfigError(name, f"must be {types[0].__name__}, got {value!r}", fix)
+    if not isinstance(value, types):
+        raise ConfigError(name, f"must be {types[0].__name__}, got {value!r}", fix)
+
+
+@dataclass(frozen=True)
+class FilmOptions:
+    """Which Reynolds equation: surface velocity model and the squeeze term dh/dt."""
+    velocity_model: str = "goenka-booker"
+    squeeze: bool = True
+
+    def __post_init__(self):
+        from .velocity import get_velocity_model
+        _check_type("film.velocity_model", self.velocity_model, (str,), "goenka-booker or modified")
+        get_velocity_model(self.velocity_model)
+        _check_type("film.squeeze", self.squeeze, (bool,), "true (physics) or false (the paper)")
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """Dynamics mode: 'massless' (force balance solved for the head velocity, needs the
+    squeeze term) or 'inertial' (the paper's M q'' = F through MuJoCo)."""
+    mode: str = "massless"
+    head_mass_kg: float = 0.1
+    gravity_anatomical_mps2: tuple = (0.0, 0.0, -9.81)
+
+    def __post_init__(self):
+        if self.mode not in DYNAMICS_MODES:
+            raise ConfigError("dynamics.mode", f"unknown dynamics mode {self.mode!r}", f"choose one of {DYNAMICS_MODES}")
+        _positive("dynamics.head_mass_kg", self.head_mass_kg, "about 0.1 kg for a 28 mm CoCr head, 0.05 for alumina")
+        object.__setattr__(self, "gravity_anatomical_mps2",
+                           _vec3("dynamics.gravity_anatomical_mps2", self.gravity_anatomical_mps2, "e.g. [0, 0, -9.81]"))
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """Adaptive Cash-Karp settings. Tolerances are absolute, per component of the state:
+    atol_position_m on e, atol_velocity_mps on de/dt (inertial mode only).
+    step_cap: h * omega_film <= step_cap in the inertial mode (omega_film from the cheap
+    stiffness estimate |F_fluid| / hmin); 0 disables it (the paper). rule: 'standard' or
+    'halving' (the paper). rupture_hmin_m: a film thinner than this stops the run as a
+    rupture. balance_rtol: massless force balance, relative to the applied load."""
+    atol_position_m: float = 1e-9
+    atol_velocity_mps: float = 1e-4
+    rtol: float = 0.0
+    h_initial_s: float = 1e-6
+    h_min_s: float = 1e-12
+    h_max_s: float = 2e-3
+    rule: str = "standard"
+    step_cap: float = 0.5
+    rupture_hmin_m: float = 1e-9
+    balance_rtol: float = 1e-6
+
+    def __post_init__(self):
+        for name in ("atol_position_m", "atol_velocity_mps", "h_initial_s", "h_min_s", "h_max_s",
+                     "rupture_hmin_m", "balance_rtol"):
+            _positive(f"integrator.{name}", getattr(self, name), "see the README's integrator section")
+        if not isinstance(self.rtol, (int, float)) or self.rtol < 0:
+            raise ConfigError("integrator.rtol", f"must be >= 0, got {self.rtol!r}", "use 0")
+        if not isinstance(self.step_cap, (int, float)) or self.step_cap < 0:
+            raise ConfigError("integrator.step_cap", f"must be >= 0, got {self.step_cap!r}", "use 0.5 (0 disables the cap)")
+        if self.rule not in ("standard", "halving", "pi"):
+            raise ConfigError("integrator.rule", f"unknown rule {self.rule!r}", "standard, pi or halving")
+        if self.h_initial_s < self.h_min_s or self.h_max_s < self.h_initial_s:
+            raise ConfigError("integrator.h_initial_s", "needs h_min_s <= h_initial_s <= h_max_s", "e.g. 1e-12, 1e-6, 2e-3")
+
+
+@dataclass(frozen=True)
+class Gait:
+    """Gait table: '' = the bundled reconstructed normal-walking cycle."""
+    file: str = ""
+    format: str = "hipmj"
+    body_weight_N: float = 836.0
+    allow_aperiodic: bool = False
+
+    def __post_init__(self):
+        _check_type("gait.file", self.file, (str,), "a path to a gait CSV, or '' for the bundled cycle")
+        if self.format not in ("hipmj", "orthoload"):
+            raise ConfigError("gait.format", f"unknown format {self.format!r}", "hipmj or orthoload")
+        _positive("gait.body_weight_N", self.body_weight_N, "body weight in newtons, e.g. 836")
+        _check_type("gait.allow_aperiodic", self.allow_aperiodic, (bool,), "true or false")
+
+
+@dataclass(frozen=True)
+class Cup:
+    """Cup orientation in the pelvis (radiographic, Murray): rotation anatomical -> grid."""
+    inclination_deg: float = 45.0
+    anteversion_deg: float = 15.0
+
+    def __post_init__(self):
+        for name, lo, hi in (("inclination_deg", 0.0, 90.0), ("anteversion_deg", -45.0, 60.0)):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not (lo <= v <= hi):
+                raise ConfigError(f"cup.{name}", f"must be a number in [{lo}, {hi}] degrees, got {v!r}",
+                                  "typical: inclination 40-45, anteversion 15-20")
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial head state. 'equilibrium': at rest at the steady load balance of the first
+    load sample; 'given': e_um (micrometres) and v_mps in `frame`."""
+    mode: str = "equilibrium"
+    e_um: tuple = (0.0, 0.0, 0.0)
+    v_mps: tuple = (0.0, 0.0, 0.0)
+    frame: str = "anatomical"
+
+    def __post_init__(self):
+        if self.mode not in INITIAL_MODES:
+            raise ConfigError("initial.mode", f"unknown initial state {self.mode!r}", f"choose one of {INITIAL_MODES}")
+        if self.frame not in FRAMES:
+            raise ConfigError("initial.frame", f"unknown frame {self.frame!r}", f"choose one of {FRAMES}")
+        object.__setattr__(self, "e_um", _vec3("initial.e_um", self.e_um, "three numbers in micrometres"))
+        object.__setattr__(self, "v_mps", _vec3("initial.v_mps", self.v_mps, "three numbers in m/s"))
+
+
+@dataclass(frozen=True)
+class Run:
+    """How long: `cycles` walking cycles from t_start_s, or `duration_s` when > 0."""
+    cycles: int = 4
+    t_start_s: float = 0.0
+    duration_s: float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.cycles, int) or isinstance(self.cycles, bool) or self.cycles < 1:
+            raise ConfigError("run.cycles", f"must be an integer >= 1, got {self.cycles!r}", "e.g. 4 (the paper)")
+        for name in ("t_start_s", "duration_s"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+                raise ConfigError(f"run.{name}", f"must be a finite number >= 0, got {v!r}", "seconds")
+
+
+@dataclass(frozen=True)
+class Output:
+    """Results: field snapshots every field_interval_s of simulated time (Rerun)."""
+    field_interval_s: float = 0.01
+    rerun: bool = True
+    plots: bool = True
+
+    def __post_init__(self):
+        _positive("output.field_interval_s", self.field_interval_s, "seconds of simulated time, e.g. 0.01")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    geometry: Geometry = Geometry()
+    fluid: Fluid = Fluid()
+    grid: GridSpec = GridSpec()
+    solver: SolverOptions = SolverOptions()
+    film: FilmOptions = FilmOptions()
+    dynamics: Dynamics = Dynamics()
+    integrator: Integrator = Integrator()
+    gait: Gait = Gait()
+    cup: Cup = Cup()
+    initial: Initial = Initial()
+    run: Run = Run()
+    output: Output = Output()
+
+    def __post_init__(self):
+        if self.dynamics.mode == "massless" and not self.film.squeeze:
+            raise ConfigError("film.squeeze", "the massless mode needs the squeeze term: without it the "
+                              "film force does not depend on the head velocity and the force balance has no solution",
+                              "set film.squeeze = true, or dynamics.mode = 'inertial'")
+        if self.initial.mode == "given":
+            e = math.sqrt(sum(x * x for x in self.initial.e_um)) * 1e-6
+            if e >= self.geometry.c_m:
+                raise ConfigError("initial.e_um", f"|e0| = {e * 1e6:.4g} um is not inside the clearance "
+                                  f"c = {self.geometry.c_m * 1e6:.4g} um", "give |e0| < c")
+
+    def to_dict(self) -> dict:
+        out = {}
+        for f in fields(self):
+            sec = getattr(self, f.name)
+            out[f.name] = {k.name: (list(v) if isinstance(v, tuple) else v)
+                           for k in fields(sec) if k.init for v in [getattr(sec, k.name)]}
+        return out
+
+    def to_toml(self) -> str:
+        lines = ["# hipmj run configuration (SI units unless the key says otherwise)"]
+        for sec, vals in self.to_dict().items():
+            lines.append(f"\n[{sec}]")
+            for k, v in vals.items():
+                if v is None:
+                    lines.append(f"# {k} = (unset)")
+                    continue
+                lines.append(f"{k} = {_toml_value(v)}")
+        return "\n".join(lines) + "\n"
+
+    def replace(self, **sections) -> "RunConfig":
+        return replace(self, **sections)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+_SECTIONS = {f.name: f.type for f in fields(RunConfig)}
+_SECTION_CLASSES = {"geometry": Geometry, "fluid": Fluid, "grid": GridSpec, "solver": SolverOptions,
+                    "film": FilmOptions, "dynamics": Dynamics, "integrator": Integrator, "gait": Gait,
+                    "cup": Cup, "initial": Initial, "run": Run, "output": Output}
+
+#: The paper's experiment (Section 2.5) with trustworthy numerics: inertial Cash-Karp,
+#: no squeeze term, the paper's e0/v0 (anatomical frame, see README), error control tight
+#: against hmin and the film-frequency step cap.
+PRESETS: dict[str, dict] = {
+    "default": {},
+    "paper": {
+        "film": {"squeeze": False},
+        "dynamics": {"mode": "inertial"},
+        "initial": {"mode": "given", "e_um": [1.4, -5.57, 29.32], "v_mps": [-0.0052, 0.0018, 0.0006],
+                    "frame": "anatomical"},
+        "integrator": {"h_initial_s": 1e-6},
+    },
+    # the paper's numerics as printed: 0.1 um threshold, halving, no step cap, 250x250
+    # (256: the nearest size multigrid can coarsen)
+    "paper-literal": {
+        "film": {"squeeze": False},
+        "dynamics": {"mode": "inertial"},
+        "grid": {"n_theta": 256, "n_phi": 256},
+        "initial": {"mode": "given", "e_um": [1.4, -5.57, 29.32], "v_mps": [-0.0052, 0.0018, 0.0006],
+                    "frame": "anatomical"},
+        "integrator": {"atol_position_m": 1e-7, "atol_velocity_mps": 1.0, "rule": "halving",
+                       "step_cap": 0.0, "h_initial_s": 1e-6},
+    },
+}
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = {k: dict(v) for k, v in base.items()}
+    for sec, vals in over.items():
+        if not isinstance(vals, dict):
+            raise ConfigError(sec, f"must be a table [{sec}], got {vals!r}", f"write [{sec}] and its keys")
+        out.setdefault(sec, {}).update(vals)
+    return out
+
+
+def config_from_dict(d: dict) -> RunConfig:
+    """Build and validate a RunConfig from nested dicts (TOML layout)."""
+    sections = {}
+    for sec, vals in d.items():
+        if sec not in _SECTION_CLASSES:
+            raise ConfigError(sec, "unknown section", f"valid sections: {sorted(_SECTION_CLASSES)}")
+        cls = _SECTION_CLASSES[sec]
+        names = {f.name for f in fields(cls) if f.init}
+        for k in vals:
+            if k not in names:
+                raise ConfigError(f"{sec}.{k}", "unknown key", f"valid keys of [{sec}]: {sorted(names)}")
+        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in vals.items()}
+        # integers given as floats in grid/solver/run are an error, floats given as ints are fine
+        for f in fields(cls):
+            if f.name in kw and f.type in ("float", float) and isinstance(kw[f.name], int) and not isinstance(kw[f.name], bool):
+                kw[f.name] = float(kw[f.name])
+        try:
+            sections[sec] = cls(**kw)
+        except ConfigError:
+            raise
+        except TypeError as ex:
+            raise ConfigError(sec, str(ex), "check the keys and types of this section") from None
+    return RunConfig(**sections)
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """'section.key=value' (value in TOML syntax; bare words are strings)."""
+    import tomllib
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ConfigError("--set", f"{text!r} is not section.key=value", "e.g. --set grid.n_theta=64")
+    lhs, rhs = text.split("=", 1)
+    sec, key = lhs.strip().split(".", 1)
+    try:
+        val = tomllib.loads(f"v = {rhs.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        val = rhs.strip()
+    return sec, key, val
+
+
+def load_config(path: str | None = None, preset: str = "default", overrides: tuple = ()) -> RunConfig:
+    """Preset, then the TOML file, then --set overrides; validated before any work."""
+    import tomllib
+    if preset not in PRESETS:
+        raise ConfigError("--preset", f"unknown preset {preset!r}", f"choose one of {sorted(PRESETS)}")
+    d = _merge({}, PRESETS[preset])
+    if path:
+        try:
+            with open(path, "rb") as fh:
+                d = _merge(d, tomllib.load(fh))
+        except FileNotFoundError:
+            raise ConfigError("--config", f"file {path!r} not found", "give the path of a TOML config") from None
+        except tomllib.TOMLDecodeError as ex:
+            raise ConfigError("--config", f"{path}: not valid TOML ({ex})", "fix the TOML syntax") from None
+    for o in overrides:
+        sec, key, val = parse_override(o)
+        d = _merge(d, {sec: {key: val}})
+    return config_from_dict(d)

@@ -100,20 +100,23 @@ class FilmSolver:
         self._e = np.zeros(3)
         self._v = np.zeros(3)
         self._w = np.zeros(3)
-        # per-level views for the velocity-model kernels (made once)
+        # per-level views and node trigonometry for the velocity-model kernels (made once)
         self._vel_views = []
         for l in range(g.levels):
             ni, nj = int(g.ni[l]), int(g.nj[l])
             o = int(g.node_offset[l])
-            th = g.level_theta(l)
-            ph = g.level_phi(l)
+            ot, op = int(g.theta_offset[l]), int(g.phi_offset[l])
             ut = self.ut_face[o:o + ni * nj].reshape(ni, nj)[: ni - 1, :]
             up = self.up_face[o:o + ni * nj].reshape(ni, nj)[:, : nj - 1]
+            th_n = (g.sin_theta[ot:ot + ni], g.cos_theta[ot:ot + ni])
+            th_h = (g.sin_theta_half[ot:ot + ni - 1], g.cos_theta_half[ot:ot + ni - 1])
+            ph_n = (g.sin_phi[op:op + nj], g.cos_phi[op:op + nj])
+            ph_h = (g.sin_phi_half[op:op + nj - 1], g.cos_phi_half[op:op + nj - 1])
             # the kernel writes both components; the unused one goes to a dummy array
-            self._vel_views.append((th[:-1] + 0.5 * g.dtheta[l], ph, ut, np.empty(ut.shape),
-                                    th, ph[:-1] + 0.5 * g.dphi[l], np.empty(up.shape), up))
-        self._theta0 = g.theta
-        self._phi0 = g.phi
+            self._vel_views.append((th_h + ph_n + (ut, np.empty(ut.shape)),
+                                    th_n + ph_h + (np.empty(up.shape), up)))
+        n_i0, n_j0 = int(g.ni[0]), int(g.nj[0])
+        self._node_trig = (g.sin_theta[:n_i0], g.cos_theta[:n_i0], g.sin_phi[:n_j0], g.cos_phi[:n_j0])
         self._ut_node2 = self.ut_node.reshape(g.shape)
         self._up_node2 = self.up_node.reshape(g.shape)
         self.has_solution = False
@@ -152,14 +155,24 @@ class FilmSolver:
             raise FilmRupture(f"film rupture: |e| = {np.linalg.norm(e) * 1e6:.4f} um reaches the clearance "
                               f"c = {c * 1e6:.4f} um (hmin = {hmin * 1e6:.4g} um)", state=state)
         kern = self.velocity_model.kernel
-        for (thh, ph, ut, dummy_up, th, phh, dummy_ut, up) in self._vel_views:
-            kern(thh, ph, Rc, c, e, v, w, ut, dummy_up)  # U_theta on theta faces
-            kern(th, phh, Rc, c, e, v, w, dummy_ut, up)  # U_phi on phi faces
+        for (a1, a2, a3, a4, ut, dummy_up), (b1, b2, b3, b4, dummy_ut, up) in self._vel_views:
+            kern(a1, a2, a3, a4, Rc, c, e, v, w, ut, dummy_up)  # U_theta on theta faces
+            kern(b1, b2, b3, b4, Rc, c, e, v, w, dummy_ut, up)  # U_phi on phi faces
         K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset,
                           g.sin_theta, g.cos_theta, g.sin_theta_half, g.cos_theta_half,
                           g.sin_phi, g.cos_phi, g.sin_phi_half, g.cos_phi_half, g.dtheta, g.dphi,
                           Rc, c, mu, e, v, self.squeeze, self.ut_face, self.up_face,
                           self.aE, self.aW, self.aN, self.aS, self.f0)
+        # A right-hand side that is zero up to round-off (e.g. a concentric head, where
+        # the wedge terms cancel exactly in exact arithmetic) has the exact solution p = 0;
+        # "solving" the round-off noise to a relative tolerance is meaningless and the
+        # cavitating multigrid stalls on such rough data, so treat it as exactly zero.
+        n0 = int(g.ni[0] * g.nj[0])
+        umax = max(float(np.abs(self.ut_face[:n0]).max()), float(np.abs(self.up_face[:n0]).max()))
+        fscale = (0.5 * Rc * (c + float(np.linalg.norm(e))) * umax * (1.0 / g.dtheta[0] + 1.0 / g.dphi[0])
+                  + (Rc * Rc * float(np.linalg.norm(v)) if self.squeeze else 0.0))
+        if float(np.linalg.norm(self.f0[:n0])) <= 64.0 * np.finfo(float).eps * fscale * np.sqrt(n0):
+            self.f0[:] = 0.0
         fmg = not (warm and self.has_solution) and opt.full_multigrid
         if not (warm and self.has_solution) and not opt.full_multigrid:
             self.p[:] = 0.0
@@ -179,7 +192,8 @@ class FilmSolver:
                               cycles=cycles, residual=rel)
         self.has_solution = True
         # surface velocity at the finest nodes, for the shear stress
-        kern(self._theta0, self._phi0, Rc, c, e, v, w, self._ut_node2, self._up_node2)
+        st0, ct0, sp0, cp0 = self._node_trig
+        kern(st0, ct0, sp0, cp0, Rc, c, e, v, w, self._ut_node2, self._up_node2)
         out = self._integrals
         n0 = int(g.ni[0] * g.nj[0])
         nj0 = int(g.nj[0])

@@ -3,9 +3,10 @@ lubricant, on any (theta, phi) tensor grid of the cup (grid frame, m/s).
 
 A model is a numba kernel with the signature
 
-    kernel(theta (a,), phi (b,), Rc, c, e (3,), v (3,), omega (3,), out_ut (a, b), out_up (a, b))
+    kernel(sin_theta (a,), cos_theta (a,), sin_phi (b,), cos_phi (b,), Rc, c, e (3,), v (3,),
+           omega (3,), out_ut (a, b), out_up (a, b))
 
-(radians, metres, m/s, rad/s; e and v the head-centre eccentricity and velocity, omega
+(sines and cosines of the node angles, precomputed once per grid; metres, m/s, rad/s; e and v the head-centre eccentricity and velocity, omega
 the head's angular velocity, all in the grid frame). Register a new one with
 `register_velocity_model(name, kernel, description)`: the solver looks models up by name
 and never needs to change.
@@ -22,32 +23,32 @@ from .errors import ConfigError
 
 
 @njit(cache=True)
-def goenka_booker(theta, phi, Rc, c, e, v, omega, out_ut, out_up):
+def goenka_booker(sin_theta, cos_theta, sin_phi, cos_phi, Rc, c, e, v, omega, out_ut, out_up):
     """Goenka & Booker (1980), rotation only: U = Rc * Omega x e_r, tangential part (Eqs. 4-5)."""
     wx, wy, wz = omega[0], omega[1], omega[2]
-    for i in range(theta.shape[0]):
-        st = np.sin(theta[i])
-        ct = np.cos(theta[i])
-        for j in range(phi.shape[0]):
-            sp = np.sin(phi[j])
-            cp = np.cos(phi[j])
+    for i in range(sin_theta.shape[0]):
+        st = sin_theta[i]
+        ct = cos_theta[i]
+        for j in range(sin_phi.shape[0]):
+            sp = sin_phi[j]
+            cp = cos_phi[j]
             out_ut[i, j] = Rc * (-wx * sp + wy * cp)  # Eq. 4
             out_up[i, j] = Rc * (-wx * cp * ct - wy * sp * ct + wz * st)  # Eq. 5
 
 
 @njit(cache=True)
-def modified(theta, phi, Rc, c, e, v, omega, out_ut, out_up):
+def modified(sin_theta, cos_theta, sin_phi, cos_phi, Rc, c, e, v, omega, out_ut, out_up):
     """The paper's modified terms: translation plus rotation about the head centre (Eqs. 6-14).
 
     V_Q1 = V_Ob + Omega x ((Rc - h) e_r - e) (Eqs. 7, 9-12); its normal part (Eq. 13) is
     removed (Eq. 14); U_theta = V.e_theta, U_phi = V.e_phi (Eq. 6).
     """
-    for i in range(theta.shape[0]):
-        st = np.sin(theta[i])
-        ct = np.cos(theta[i])
-        for j in range(phi.shape[0]):
-            sp = np.sin(phi[j])
-            cp = np.cos(phi[j])
+    for i in range(sin_theta.shape[0]):
+        st = sin_theta[i]
+        ct = cos_theta[i]
+        for j in range(sin_phi.shape[0]):
+            sp = sin_phi[j]
+            cp = cos_phi[j]
             erx, ery, erz = st * cp, st * sp, ct
             h = c - (e[0] * erx + e[1] * ery + e[2] * erz)  # Eq. 15
             rx = (Rc - h) * erx - e[0]  # Eq. 12: Ob -> Q1
@@ -74,7 +75,7 @@ class VelocityModel:
         phi = np.ascontiguousarray(phi, float)
         ut = np.empty((theta.size, phi.size))
         up = np.empty_like(ut)
-        self.kernel(theta, phi, float(Rc), float(c), np.asarray(e, float), np.asarray(v, float),
+        self.kernel(np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi), float(Rc), float(c), np.asarray(e, float), np.asarray(v, float),
                     np.asarray(omega, float), ut, up)
         return ut, up
 

@@ -1,0 +1,201 @@
+"""The `hipmj` command: film, equilibrium, run, compare (validate and sweep where built).
+
+Units shown: um for eccentricity and film, MPa for pressure, N, N m, m/s, rad/s; vectors in
+the cup grid frame unless a flag says anatomical. Bad input exits with code 2 and
+hipmj's own message before any work starts.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .errors import HipmjError
+
+
+def _vec(text: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.replace(" ", "").split(",")])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected three comma-separated numbers, e.g. 0,27,0") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected three finite numbers")
+    return v
+
+
+def _config_args(p: argparse.ArgumentParser):
+    p.add_argument("--config", help="TOML config file (sections as in the README)")
+    p.add_argument("--preset", default="default", help="default | paper | paper-literal")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one config value, e.g. --set grid.n_theta=64 (repeatable)")
+
+
+def _load(args, extra=()):
+    from .config import load_config
+    return load_config(args.config, args.preset, tuple(args.set) + tuple(extra))
+
+
+def cmd_film(args) -> int:
+    import time
+    from .config import Fluid, Geometry, GridSpec, SolverOptions
+    from .film import FilmSolver, FilmState
+    geo = Geometry(args.Rc if args.Rc is not None else 0.014, args.c if args.c is not None else 30e-6)
+    fluid = Fluid(args.mu if args.mu is not None else 0.5)
+    grid = GridSpec(args.n, args.n if args.m is None else args.m, args.beta)
+    solver = FilmSolver(geo, fluid, grid, SolverOptions(), args.velocity_model, args.squeeze)
+    state = FilmState.of(args.e * 1e-6, args.v, args.omega)
+    solver.solve(state, warm=False)  # compile and warm numba, then time a cold solve
+    t = time.perf_counter()
+    r = solver.solve(state, warm=False)
+    wall = time.perf_counter() - t
+    out = {
+        "inputs": {"e_um": args.e.tolist(), "v_mps": args.v.tolist(), "omega_radps": args.omega.tolist(),
+                   "velocity_model": args.velocity_model, "grid": [grid.n_theta, grid.n_phi],
+                   "squeeze": args.squeeze, "Rc_m": geo.Rc_m, "c_m": geo.c_m, "mu_Pas": fluid.mu_Pas,
+                   "frame": "cup grid frame"},
+        "force_N": r.force_N.tolist(), "force_magnitude_N": float(np.linalg.norm(r.force_N)),
+        "friction_N": r.friction_N.tolist(), "friction_torque_Nm": r.friction_torque_Nm.tolist(),
+        "hmin_um": r.hmin_m * 1e6, "hmin_at_deg": [np.rad2deg(r.hmin_theta_rad), np.rad2deg(r.hmin_phi_rad)],
+        "pmax_MPa": r.pmax_Pa / 1e6, "pmax_at_deg": [np.rad2deg(r.pmax_theta_rad), np.rad2deg(r.pmax_phi_rad)],
+        "cavitated_fraction": r.cavitated_fraction, "solver_cycles": r.cycles, "residual": r.residual,
+        "work_units": r.work_units, "wall_s": wall,
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    v3 = lambda a, f="{:.6g}": "(" + ", ".join(f.format(x) for x in a) + ")"
+    rows = [("eccentricity e (um, grid frame)", v3(args.e)), ("head-centre velocity (m/s)", v3(args.v)),
+            ("angular velocity (rad/s)", v3(args.omega)), ("velocity model", args.velocity_model),
+            ("squeeze term", "on" if args.squeeze else "off"), ("grid (intervals)", f"{grid.n_theta} x {grid.n_phi}"),
+            ("fluid force (N)", v3(r.force_N)), ("|fluid force| (N)", f"{np.linalg.norm(r.force_N):.6g}"),
+            ("friction force (N)", v3(r.friction_N)), ("friction torque (N m)", v3(r.friction_torque_Nm)),
+            ("hmin (um)", f"{r.hmin_m * 1e6:.6g} at theta, phi = {np.rad2deg(r.hmin_theta_rad):.2f}, "
+                          f"{np.rad2deg(r.hmin_phi_rad):.2f} deg"),
+            ("pmax (MPa)", f"{r.pmax_Pa / 1e6:.6g} at theta, phi = {np.rad2deg(r.pmax_theta_rad):.2f}, "
+                           f"{np.rad2deg(r.pmax_phi_rad):.2f} deg"),
+            ("cavitated share of the cup", f"{r.cavitated_fraction:.3f}"),
+            ("solver cycles / residual", f"{r.cycles} / {r.residual:.2e}"), ("wall time (s)", f"{wall:.4f}")]
+    w = max(len(a) for a, _ in rows)
+    for a, b in rows:
+        print(f"{a:<{w}}  {b}")
+    return 0
+
+
+def cmd_equilibrium(args) -> int:
+    from .equilibrium import steady_equilibrium
+    from .film import FilmSolver
+    from .simulate import Loading
+    cfg = _load(args)
+    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, False)
+    loading = Loading(cfg)
+    if args.load is not None:
+        W = args.load if args.frame == "grid" else loading.to_grid(args.load)
+        omega = (args.omega if args.frame == "grid" else loading.to_grid(args.omega)) if args.omega is not None else np.zeros(3)
+    else:
+        t = args.time
+        W = loading.load(t) + cfg.dynamics.head_mass_kg * loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
+        omega = loading.omega(t)
+    eq = steady_equilibrium(solver, W, omega)
+    out = {"load_grid_N": W.tolist(), "omega_grid_radps": np.asarray(omega).tolist(),
+           "e_grid_um": (eq.e_m * 1e6).tolist(), "e_over_c": float(np.linalg.norm(eq.e_m) / cfg.geometry.c_m),
+           "hmin_um": eq.film.hmin_m * 1e6, "pmax_MPa": eq.film.pmax_Pa / 1e6,
+           "friction_N": eq.film.friction_N.tolist(), "relative_residual": eq.relative_residual,
+           "newton_iterations": eq.iterations, "film_solves": eq.film_solves}
+    print(json.dumps(out, indent=2) if args.json else "\n".join(f"{k:<20} {v}" for k, v in out.items()))
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .output.results import run_to_folder
+    extra = [f"film.velocity_model={json.dumps(args.velocity_model)}"] if args.velocity_model else []
+    extra += [f"run.cycles={args.cycles}"] if args.cycles else []
+    extra += [f"dynamics.mode={json.dumps(args.dynamics)}"] if args.dynamics else []
+    extra += [f"initial.mode={json.dumps(args.initial_state)}"] if args.initial_state else []
+    cfg = _load(args, extra)
+    out = args.out or f"results/run-{cfg.film.velocity_model}"
+    s = run_to_folder(cfg, out, force=args.force, progress=not args.no_progress, t_end_s=args.until)
+    print(f"{s['status']}: {s['message']}\nresults in {out}/ (series.csv, summary.json, run.rrd, *.png)")
+    return 0 if s["status"] == "completed" else 3
+
+
+def cmd_compare(args) -> int:
+    from .output.results import compare
+    extra = [f"run.cycles={args.cycles}"] if args.cycles else []
+    extra += [f"dynamics.mode={json.dumps(args.dynamics)}"] if args.dynamics else []
+    extra += [f"initial.mode={json.dumps(args.initial_state)}"] if args.initial_state else []
+    cfg = _load(args, extra)
+    out = args.out or ("results/compare" if args.preset == "default" else f"results/compare-{args.preset}")
+    res = compare(cfg, out, force=args.force, progress=not args.no_progress, parallel=not args.serial,
+                  t_end_s=args.until)
+    print(open(f"{out}/comparison.md").read())
+    print(f"results in {out}/")
+    return 0 if all(s.get("status") == "completed" for s in res["summaries"]) else 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="hipmj", description="Fluid-film lubrication of total hip replacements")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("film", help="solve the film for one state and print forces")
+    p.add_argument("--e", type=_vec, default=_vec("0,27,0"), help="eccentricity, um, grid frame (x,y,z)")
+    p.add_argument("--v", type=_vec, default=_vec("0,0,0"), help="head-centre velocity, m/s, grid frame")
+    p.add_argument("--omega", type=_vec, default=_vec("0,0,2"), help="angular velocity, rad/s, grid frame")
+    p.add_argument("--velocity-model", default="goenka-booker")
+    p.add_argument("--n", type=int, default=128, help="theta intervals")
+    p.add_argument("--m", type=int, default=None, help="phi intervals (default: = n)")
+    p.add_argument("--beta", type=float, default=45.0, help="phi range start, deg")
+    p.add_argument("--squeeze", action="store_true", help="include the squeeze term dh/dt")
+    p.add_argument("--Rc", type=float, default=None, help="cup radius, m")
+    p.add_argument("--c", type=float, default=None, help="radial clearance, m")
+    p.add_argument("--mu", type=float, default=None, help="viscosity, Pa s")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_film)
+
+    p = sub.add_parser("equilibrium", help="steady load balance (eccentricity carrying a load)")
+    _config_args(p)
+    p.add_argument("--load", type=_vec, default=None, help="load on the head, N (default: the gait load at --time)")
+    p.add_argument("--omega", type=_vec, default=None, help="angular velocity, rad/s")
+    p.add_argument("--frame", choices=("grid", "anatomical"), default="grid", help="frame of --load/--omega")
+    p.add_argument("--time", type=float, default=0.0, help="gait time for the default load, s")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_equilibrium)
+
+    for name, fn, hl in (("run", cmd_run, "one coupled gait simulation"),
+                         ("compare", cmd_compare, "both velocity models from the same state, compared")):
+        p = sub.add_parser(name, help=hl)
+        _config_args(p)
+        if name == "run":
+            p.add_argument("--velocity-model", default=None, help="goenka-booker | modified")
+        p.add_argument("--cycles", type=int, default=None, help="walking cycles (default 4)")
+        p.add_argument("--dynamics", default=None, help="massless | inertial")
+        p.add_argument("--initial-state", default=None, help="equilibrium | given")
+        p.add_argument("--until", type=float, default=None, help="stop at this simulated time, s")
+        p.add_argument("--out", default=None, help="results folder")
+        p.add_argument("--force", action="store_true", help="overwrite an existing results folder")
+        p.add_argument("--no-progress", action="store_true")
+        if name == "compare":
+            p.add_argument("--serial", action="store_true", help="run the models one after the other")
+        p.set_defaults(func=fn)
+    p = sub.add_parser("validate", help="the validation report: Table 1, asymptote, velocity figures, mesh study")
+    p.add_argument("--out", default="results/validation", help="results folder")
+    p.add_argument("--quick", action="store_true", help="coarse grids only (minutes), for a first look")
+    p.add_argument("--force", action="store_true", help="overwrite an existing results folder")
+    p.add_argument("--json", action="store_true", help="print the JSON instead of the Markdown")
+    p.set_defaults(func=lambda a: __import__("hipmj.validate", fromlist=["cli_main"]).cli_main(a))
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except HipmjError as ex:
+        print(f"hipmj: error: {ex}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""A run's results folder, and the comparison of velocity models.
+
+    DIR/config.toml      the config used (all sections, SI units)
+    DIR/versions.json    hipmj and dependency versions, config hash
+    DIR/series.csv       one row per accepted step (units in the column names, grid frame),
+                         appended and flushed per block
+    DIR/summary.json     status, time reached, counts, wall time, phase table (atomic)
+    DIR/run.rrd          Rerun recording: pressure field over the cup, head trajectory, series
+    DIR/*.png            friction, hmin, pmax over the reported cycle
+"""
+from __future__ import annotations
+
+import hashlib
+import multiprocessing as mp
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..config import RunConfig, config_from_dict
+from ..errors import HipmjError
+from .series import (SeriesWriter, environment_versions, prepare_results_dir, read_series,
+                     write_json_atomic, write_text_atomic)
+
+
+def config_hash(cfg: RunConfig) -> str:
+    return hashlib.sha256(cfg.to_toml().encode()).hexdigest()[:16]
+
+
+class _Progress:
+    """tqdm bar over simulated time (ms): % of cycle, steps/s and ETA."""
+
+    def __init__(self, t0, t1, period, label, enabled=True, position=0):
+        self.t0, self.t1, self.period = t0, t1, period
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+            self.bar = tqdm(total=round((t1 - t0) * 1e3, 3), unit="ms", desc=label, position=position,
+                            dynamic_ncols=True, leave=True, file=sys.stderr,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} ms sim "
+                                       "[{elapsed}<{remaining}{postfix}]")
+        self.last = t0
+        self.wall0 = time.perf_counter()
+        self.last_update = 0.0
+
+    def __call__(self, t, info):
+        if self.bar is None:
+            return
+        now = time.perf_counter()
+        if now - self.last_update < 0.25 and t < self.t1:
+            return
+        self.last_update = now
+        self.bar.update(round((t - self.last) * 1e3, 3))
+        self.last = t
+        cyc = (t - self.t0) / self.period
+        self.bar.set_postfix_str(f"cycle {int(cyc) + 1} {100 * (cyc % 1):.0f}%, "
+                                 f"{info['steps'] / max(now - self.wall0, 1e-9):.0f} steps/s, "
+                                 f"hmin {info['hmin'] * 1e6:.4f} um", refresh=False)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_to_folder(cfg: RunConfig, out_dir, force: bool = False, progress: bool = True, label: str = "",
+                  position: int = 0, t_end_s: float | None = None) -> dict:
+    """Run `cfg` and write its results folder; returns the summary dict."""
+    from ..simulate import Loading, simulate
+    from .summary import phase_table
+    out = prepare_results_dir(out_dir, force=force)
+    write_text_atomic(out / "config.toml", cfg.to_toml())
+    versions = environment_versions()
+    versions["config_sha256_16"] = config_hash(cfg)
+    write_json_atomic(out / "versions.json", versions)
+    period = Loading(cfg).period_s
+    t0 = cfg.run.t_start_s
+    t1 = t_end_s if t_end_s is not None else (
+        t0 + (cfg.run.duration_s if cfg.run.duration_s > 0 else cfg.run.cycles * period))
+    logger = None
+    if cfg.output.rerun:
+        from .rerun_log import RerunLogger
+        g = cfg.grid
+        logger = RerunLogger(out / "run.rrd", cfg.geometry.Rc_m, np.deg2rad(g.beta_deg), g.n_theta + 1,
+                             g.n_phi + 1, recording_name=label or cfg.film.velocity_model)
+    bar = _Progress(t0, t1, period, label or cfg.film.velocity_model, progress, position)
+    writer = SeriesWriter(out / "series.csv")
+    try:
+        outcome = simulate(cfg, on_block=writer.append,
+                           on_field=(lambda t, p: logger.log_field(t, p)) if logger else None,
+                           progress=bar, t_end_s=t_end_s)
+    finally:
+        writer.close()
+        bar.close()
+    series = read_series(out / "series.csv")
+    if logger is not None:
+        if len(series["time_s"]):
+            logger.log_scalars_batch(series["time_s"], {
+                "hmin_um": series["hmin_um"], "pmax_MPa": series["pmax_MPa"], "friction_N": series["friction_N"]})
+        logger.close()
+    n_cycles_done = int(np.floor((outcome.t_end_s - t0) / period + 1e-9))
+    report_cycle = max(n_cycles_done - 1, 0)
+    summary = dict(
+        status=outcome.status, message=outcome.message, velocity_model=cfg.film.velocity_model,
+        dynamics=cfg.dynamics.mode, squeeze=cfg.film.squeeze, grid=[cfg.grid.n_theta, cfg.grid.n_phi],
+        t_start_s=t0, t_end_s=outcome.t_end_s, t_target_s=outcome.t_target_s, period_s=period,
+        steps=outcome.steps, rejected_steps=outcome.rejected, film_solves=outcome.film_solves,
+        wall_s=outcome.wall_s, film_solves_per_simulated_s=outcome.film_solves / max(outcome.t_end_s - t0, 1e-12),
+        e_final_um=(outcome.e_final_m * 1e6).tolist(), report_cycle_index=report_cycle, **outcome.extra)
+    if len(series["time_s"]) > 1:
+        tab = phase_table(series, period, report_cycle + int(round(t0 / period)))
+        summary["phases"] = tab
+        summary["hmin_min_um"] = float(np.min(series["hmin_um"]))
+        summary["pmax_max_MPa"] = float(np.max(series["pmax_MPa"]))
+    write_json_atomic(out / "summary.json", summary)
+    if cfg.output.plots and len(series["time_s"]) > 1:
+        from .plots import plot_comparison
+        plot_comparison({cfg.film.velocity_model: series}, period, report_cycle + int(round(t0 / period)), out)
+    return summary
+
+
+def _worker(args):
+    cfg_dict, out_dir, force, label, position, t_end_s, progress = args
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    cfg = config_from_dict(cfg_dict)
+    try:
+        return run_to_folder(cfg, out_dir, force=force, progress=progress, label=label, position=position,
+                             t_end_s=t_end_s)
+    except HipmjError as ex:
+        return {"status": "error", "message": str(ex), "velocity_model": cfg.film.velocity_model}
+
+
+def compare(cfg: RunConfig, out_dir, models=("goenka-booker", "modified"), force: bool = False,
+            progress: bool = True, parallel: bool = True, t_end_s: float | None = None) -> dict:
+    """Both velocity models from the same initial state over the same time, side by side:
+    OUT/<model>/ (full run folders), OUT/comparison.md, comparison.json, the PNG plots."""
+    from dataclasses import replace as dc_replace
+    from ..simulate import Loading
+    from .plots import plot_comparison
+    from .summary import comparison_markdown, phase_table
+    out = prepare_results_dir(out_dir, force=force)
+    write_text_atomic(out / "config.toml", cfg.to_toml())
+    jobs = []
+    for k, m in enumerate(models):
+        c = dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=m))
+        jobs.append((_cfg_dict(c), str(out / m), True, m, k, t_end_s, progress))
+    if parallel and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ctx.Pool(min(len(jobs), os.cpu_count() or 1)) as pool:
+            summaries = pool.map(_worker, jobs)
+    else:
+        summaries = [_worker(j) for j in jobs]
+    period = Loading(cfg).period_s
+    series = {}
+    for m, s in zip(models, summaries):
+        p = out / m / "series.csv"
+        if p.exists():
+            series[m] = read_series(p)
+    done = [s.get("t_end_s", cfg.run.t_start_s) for s in summaries]
+    t0 = cfg.run.t_start_s
+    n_done = int(np.floor((min(done) - t0) / period + 1e-9))
+    cycle = max(n_done - 1, 0) + int(round(t0 / period))
+    tables = {m: phase_table(s, period, cycle) for m, s in series.items() if len(s["time_s"]) > 1}
+    md = [f"# hipmj comparison of velocity models", "",
+          f"dynamics: {cfg.dynamics.mode}, squeeze term: {'on' if cfg.film.squeeze else 'off'}, "
+          f"grid {cfg.grid.n_theta} x {cfg.grid.n_phi}, reported cycle: {cycle + 1} "
+          f"(t = {cycle * period:.3f} to {(cycle + 1) * period:.3f} s)", ""]
+    for m, s in zip(models, summaries):
+        md.append(f"- {m}: {s.get('status')}: {s.get('message')} (wall {s.get('wall_s', float('nan')):.1f} s, "
+                  f"{s.get('film_solves', 0)} film solves)")
+    md += ["", "Friction in N, hmin in um, pmax in MPa.", ""]
+    if tables:
+        md.append(comparison_markdown(tables))
+    write_text_atomic(out / "comparison.md", "\n".join(md) + "\n")
+    result = dict(models=list(models), summaries=summaries, report_cycle_index=cycle, phases=tables)
+    write_json_atomic(out / "comparison.json", result)
+    if cfg.output.plots and series:
+        plot_comparison(series, period, cycle, out)
+    return result
+
+
+def _cfg_dict(cfg: RunConfig) -> dict:
+    d = cfg.to_dict()
+    # drop unset optional values (None) so config_from_dict rebuilds the same config
+    return {sec: {k: v for k, v in vals.items() if v is not None} for sec, vals in d.items()}

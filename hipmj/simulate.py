@@ -1,0 +1,496 @@
+"""The coupled gait simulation: one loop, two dynamics modes.
+
+    config -> loading (gait, frames) + FilmSolver + MuJoCo model -> dynamics mode ->
+    adaptive Cash-Karp (hipmj.integrate) -> accepted steps -> writers
+
+Dynamics modes (registered by name in DYNAMICS):
+
+* ``inertial`` -- the paper (Eqs. 26-29, Fig. 4): y = (e, de/dt). Each Cash-Karp stage
+  writes its state into MuJoCo, and a MuJoCo control callback (installed for the run by a
+  context manager) solves the film for that stage, warm-started from that stage's own
+  pressure field, and applies fluid force + friction + physiological load to the head
+  through ``xfrc_applied``; MuJoCo's ``mj_forward`` supplies the accelerations (mass
+  matrix, gravity, any bodies a user adds). A step is capped at h * omega_film <=
+  ``integrator.step_cap`` (omega_film = sqrt(k/m), k ~ |F_fluid| / hmin) because Cash-Karp
+  amplifies an undamped oscillation otherwise (physics notes).
+* ``massless`` -- Booker's mobility idea with the squeeze term: the head's inertia is
+  dropped and at each stage the head velocity de/dt is found such that
+  F_fluid(e, de/dt) + F_friction + load + m g = 0 (Newton on de/dt with a Broyden-updated
+  Jacobian; the film force is affine in de/dt while the cavitated set does not change);
+  y = e. MuJoCo still holds the model: rotation, gravity from the head mass, the wrench
+  written to ``xfrc_applied`` and checked by ``mj_forward`` (head acceleration ~ 0).
+
+The record of an accepted step is the state at its start, produced by the first stage of
+the step (the stage Cash-Karp evaluates at the accepted point), so recording costs no
+extra film solve. Everything is SI and in the cup grid frame.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from .config import RunConfig
+from .equilibrium import steady_equilibrium
+from .errors import FilmRupture, HipmjError, SolverError
+from .film import FilmResult, FilmSolver, FilmState
+from .frames import rotation_grid_from_anatomical
+from .gait import GaitInterpolant, bundled_gait_path, load_gait_csv, load_orthoload
+from .integrate import AdaptiveCashKarp, StepControl, StepSizeUnderflow
+from .model import HipModel, installed_control_callback, load_model
+from .output.series import RECORD_DTYPE
+
+
+# ----------------------------------------------------------------------------- loading
+class Loading:
+    """Gait cycle in the grid frame: physiological load (N), head angular velocity
+    (rad/s) and orientation (quaternion w, x, y, z) at any time."""
+
+    def __init__(self, cfg: RunConfig):
+        g = cfg.gait
+        if g.file:
+            if g.format == "orthoload":
+                cycle = load_orthoload(g.file, g.body_weight_N, allow_aperiodic=g.allow_aperiodic)
+            else:
+                cycle = load_gait_csv(g.file, g.body_weight_N, allow_aperiodic=g.allow_aperiodic)
+        else:
+            cycle = load_gait_csv(bundled_gait_path(), g.body_weight_N)
+        self.cycle = cycle
+        self.gait = GaitInterpolant(cycle)
+        self.period_s = self.gait.period_s
+        self.R = rotation_grid_from_anatomical(cfg.cup.inclination_deg, cfg.cup.anteversion_deg,
+                                               cfg.grid.beta_deg)
+        self._quat = np.zeros(4)
+        self._mat = np.zeros(9)
+
+    def load(self, t: float) -> np.ndarray:
+        return self.R @ self.gait.force(t)
+
+    def omega(self, t: float) -> np.ndarray:
+        return self.R @ self.gait.angular_velocity(t)
+
+    def quaternion(self, t: float) -> np.ndarray:
+        self._mat[:] = (self.R @ self.gait.rotation(t)).ravel()
+        mujoco.mju_mat2Quat(self._quat, self._mat)
+        return self._quat
+
+    def to_grid(self, v_anatomical) -> np.ndarray:
+        return self.R @ np.asarray(v_anatomical, float)
+
+
+# ----------------------------------------------------------------------------- records
+@dataclass
+class StageRecord:
+    """What stage 0 of a step saw at the accepted state."""
+    t: float = 0.0
+    e: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fluid: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    friction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    load: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    hmin: float = 0.0
+    pmax: float = 0.0
+    cycles: int = 0
+
+
+class _Rejected(Exception):
+    pass
+
+
+class DynamicsBase:
+    """Shared machinery: film solves with one warm start per Cash-Karp stage."""
+
+    name = "base"
+
+    def __init__(self, cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: HipModel):
+        self.cfg = cfg
+        self.loading = loading
+        self.solver = solver
+        self.hip = hip
+        self.m = hip.head_mass()
+        self.g_grid = np.array(hip.gravity)
+        shape = solver.pressure.shape
+        self._bank = np.zeros((7,) + shape)   # warm start per stage (6) + accepted state
+        self._bank_ok = np.zeros(7, bool)
+        self.record = StageRecord()
+        self.film_solves = 0
+        self.last_failure: Exception | None = None
+        self.last_film: FilmResult | None = None
+
+    def film(self, t, e, v, omega, stage) -> FilmResult:
+        s = self.solver
+        slot = stage if self._bank_ok[stage] else 0
+        if self._bank_ok[slot]:
+            s.load_warm(self._bank[slot])
+        try:
+            r = s.solve(FilmState(e, v, omega), warm=True)
+        except SolverError:
+            self.film_solves += 1
+            r = s.solve(FilmState(e, v, omega), warm=False)  # one cold retry (full multigrid)
+        self.film_solves += 1
+        s.store_warm(self._bank[stage])
+        self._bank_ok[stage] = True
+        self.last_film = r
+        return r
+
+    def on_reject(self):
+        # roll the warm starts of stages 1..5 back to the accepted state (stage 0's field)
+        self._bank_ok[1:6] = False
+
+    def rupture_check(self, t, r: FilmResult, e):
+        if r.hmin_m < self.cfg.integrator.rupture_hmin_m:
+            raise FilmRupture(f"film rupture at t = {t:.6f} s: hmin = {r.hmin_m * 1e9:.3f} nm < "
+                              f"integrator.rupture_hmin_m = {self.cfg.integrator.rupture_hmin_m * 1e9:.3g} nm, "
+                              f"e = {np.round(e * 1e6, 5)} um (grid frame)", time_s=t, state=e.copy())
+
+    def h_cap(self, t, y) -> float:
+        return math.inf
+
+
+class InertialDynamics(DynamicsBase):
+    """The paper's M q'' = F (Eqs. 26-28) with accelerations from MuJoCo."""
+
+    name = "inertial"
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        self.n = 6
+        self._dy = np.zeros(6)
+        self._acc = np.zeros(3)
+        self._stage = 0
+        self._t = 0.0
+        self._omega = np.zeros(3)
+        self._load = np.zeros(3)
+        self._k_est = 0.0
+
+    def atol(self):
+        i = self.cfg.integrator
+        return np.array([i.atol_position_m] * 3 + [i.atol_velocity_mps] * 3)
+
+    def control_callback(self, model, data):
+        """MuJoCo control callback: the film for the current stage -> xfrc_applied."""
+        hip = self.hip
+        e = hip._qpos_t
+        v = hip._qvel_t
+        r = self.film(self._t, e, v, self._omega, self._stage)
+        hip._xfrc_head[:3] = r.force_N + r.friction_N + self._load
+        hip._xfrc_head[3:] = r.friction_torque_Nm
+
+    def rhs(self, t, y, stage):
+        hip = self.hip
+        self._t = t
+        self._stage = stage
+        self._omega[:] = self.loading.omega(t)
+        self._load[:] = self.loading.load(t)
+        hip.set_rotation(self.loading.quaternion(t), self._omega)
+        hip._qpos_t[:] = y[:3]
+        hip._qvel_t[:] = y[3:]
+        hip.data.time = t
+        try:
+            mujoco.mj_forward(hip.model, hip.data)
+        except (FilmRupture, SolverError) as ex:
+            if stage == 0:
+                raise
+            self.last_failure = ex
+            self._dy[:] = np.nan   # makes the integrator reject and shrink the step
+            return self._dy
+        r = self.last_film
+        if stage == 0:
+            self.rupture_check(t, r, y[:3])
+            rec = self.record
+            rec.t = t
+            rec.e[:] = y[:3]
+            rec.v[:] = y[3:]
+            rec.fluid[:] = r.force_N
+            rec.friction[:] = r.friction_N
+            rec.load[:] = self._load
+            rec.hmin, rec.pmax, rec.cycles = r.hmin_m, r.pmax_Pa, r.cycles
+            self._k_est = float(np.linalg.norm(r.force_N)) / r.hmin_m
+        self._dy[:3] = y[3:]
+        self._dy[3:] = hip._qacc_t
+        return self._dy
+
+    def h_cap(self, t, y):
+        cap = self.cfg.integrator.step_cap
+        if cap <= 0.0 or self._k_est <= 0.0:
+            return math.inf
+        return cap / math.sqrt(self._k_est / self.m)
+
+    def initial_state(self, e0, v0):
+        return np.concatenate([e0, v0])
+
+    def context(self):
+        return installed_control_callback(self.control_callback)
+
+
+class MasslessDynamics(DynamicsBase):
+    """Force balance with the squeeze term solved for de/dt; inertia dropped."""
+
+    name = "massless"
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        self.n = 3
+        self._v = np.zeros((6, 3))   # last head velocity per stage: Newton's first guess
+        self._J = None               # dF/dv, N s/m, Broyden-updated
+        self._dy = np.zeros(3)
+        self.newton_iterations = 0
+        self.jacobian_refreshes = 0
+
+    def atol(self):
+        return np.full(3, self.cfg.integrator.atol_position_m)
+
+    def _force(self, t, e, v, omega, stage, f_ext):
+        r = self.film(t, e, v, omega, stage)
+        return r.force_N + r.friction_N + f_ext, r
+
+    def _jacobian(self, t, e, v, omega, stage, f_ext, R0):
+        c = self.cfg.geometry
+        if self._J is None:
+            eps = min(float(np.linalg.norm(e)) / c.c_m, 0.999)
+            C = 4 * math.pi * self.cfg.fluid.mu_Pas * c.Rc_m ** 4 / c.c_m ** 3 / (1 - eps) ** 2
+        else:
+            C = float(np.abs(self._J).max())
+        dv = 1e-3 * max(float(np.linalg.norm(f_ext)), 1e-3) / C
+        J = np.empty((3, 3))
+        for k in range(3):
+            vp = v.copy()
+            vp[k] += dv
+            Rk, _ = self._force(t, e, vp, omega, stage, f_ext)
+            J[:, k] = (Rk - R0) / dv
+        self.jacobian_refreshes += 1
+        self._J = J
+        return J
+
+    def balance(self, t, e, stage):
+        """Head velocity (m/s) balancing the forces at (t, e); returns (v, film)."""
+        omega = self.loading.omega(t)
+        load = self.loading.load(t)
+        f_ext = load + self.m * self.g_grid
+        tol = self.cfg.integrator.balance_rtol * max(float(np.linalg.norm(f_ext)), 1e-9)
+        v = self._v[stage].copy()
+        R, r = self._force(t, e, v, omega, stage, f_ext)
+        refreshed = False
+        for it in range(40):
+            rn = float(np.linalg.norm(R))
+            if rn <= tol:
+                break
+            if self._J is None:
+                self._jacobian(t, e, v, omega, stage, f_ext, R)
+                refreshed = True
+            try:
+                dv = -np.linalg.solve(self._J, R)
+            except np.linalg.LinAlgError:
+                self._J = None
+                continue
+            vn = v + dv
+            Rn, rn_film = self._force(t, e, vn, omega, stage, f_ext)
+            self.newton_iterations += 1
+            if np.linalg.norm(Rn) > 0.5 * rn and not refreshed:
+                # poor progress: refresh the Jacobian at the better point
+                if np.linalg.norm(Rn) < rn:
+                    v, R, r = vn, Rn, rn_film
+                self._jacobian(t, e, v, omega, stage, f_ext, R)
+                refreshed = True
+                continue
+            # Broyden (good) update: J += (dR - J dv) dv^T / dv.dv
+            dR = Rn - R
+            self._J += np.outer(dR - self._J @ dv, dv) / float(dv @ dv)
+            v, R, r = vn, Rn, rn_film
+        else:
+            raise SolverError(f"massless force balance did not converge at t = {t:.6f} s "
+                              f"(residual {np.linalg.norm(R):.3e} N, tolerance {tol:.3e} N)")
+        self._v[stage] = v
+        if stage == 0:
+            self._v[1:] = v
+        # MuJoCo holds the model: write state and wrench, check the balance through mj_forward
+        hip = self.hip
+        hip.set_rotation(self.loading.quaternion(t), omega)
+        hip._qpos_t[:] = e
+        hip._qvel_t[:] = v
+        hip._xfrc_head[:3] = r.force_N + r.friction_N + load
+        hip._xfrc_head[3:] = r.friction_torque_Nm
+        hip.data.time = t
+        return v, r, load
+
+    def rhs(self, t, y, stage):
+        try:
+            v, r, load = self.balance(t, y, stage)
+        except (FilmRupture, SolverError) as ex:
+            if stage == 0:
+                raise
+            self.last_failure = ex
+            self._dy[:] = np.nan
+            return self._dy
+        if stage == 0:
+            self.rupture_check(t, r, y)
+            rec = self.record
+            rec.t = t
+            rec.e[:] = y
+            rec.v[:] = v
+            rec.fluid[:] = r.force_N
+            rec.friction[:] = r.friction_N
+            rec.load[:] = load
+            rec.hmin, rec.pmax, rec.cycles = r.hmin_m, r.pmax_Pa, r.cycles
+        self._dy[:] = v
+        return self._dy
+
+    def initial_state(self, e0, v0):
+        return np.array(e0, float)
+
+    def context(self):
+        import contextlib
+        return contextlib.nullcontext()
+
+
+DYNAMICS = {"inertial": InertialDynamics, "massless": MasslessDynamics}
+
+
+# ----------------------------------------------------------------------------- the run
+@dataclass
+class RunOutcome:
+    status: str                  # completed | ruptured | solver-failed | interrupted
+    message: str
+    t_start_s: float
+    t_end_s: float               # simulated time reached
+    t_target_s: float
+    steps: int
+    rejected: int
+    film_solves: int
+    wall_s: float
+    e_final_m: np.ndarray
+    records: np.ndarray          # all accepted records (RECORD_DTYPE)
+    extra: dict = field(default_factory=dict)
+
+
+def build(cfg: RunConfig, model_path=None):
+    """Loading, film solver, MuJoCo model and dynamics for a config (all validation first)."""
+    loading = Loading(cfg)
+    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model,
+                        cfg.film.squeeze)
+    g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
+    hip = load_model(model_path, head_mass_kg=cfg.dynamics.head_mass_kg, gravity_grid=g_grid)
+    dyn = DYNAMICS[cfg.dynamics.mode](cfg, loading, solver, hip)
+    return loading, solver, hip, dyn
+
+
+def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: HipModel, t0: float):
+    """(e0, v0) in the grid frame for the config's initial-state mode."""
+    ini = cfg.initial
+    if ini.mode == "given":
+        e0 = np.array(ini.e_um) * 1e-6
+        v0 = np.array(ini.v_mps)
+        if ini.frame == "anatomical":
+            e0, v0 = loading.to_grid(e0), loading.to_grid(v0)
+        return e0, v0
+    W = loading.load(t0) + hip.head_mass() * np.array(hip.gravity)
+    eq = steady_equilibrium(solver, W, loading.omega(t0))
+    return eq.e_m, np.zeros(3)
+
+
+def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_size: int = 100,
+             model_path=None, t_end_s: float | None = None, stop_flag=None) -> RunOutcome:
+    """Run the coupled simulation of `cfg`.
+
+    on_block(records): called with each block of accepted records (RECORD_DTYPE) as soon
+    as it is complete, and with the remainder at the end, also when the run stops early.
+    on_field(t, pressure_Pa): called every output.field_interval_s of simulated time.
+    progress(t, info): called after every accepted step. stop_flag(): True to stop cleanly.
+    """
+    wall0 = time.perf_counter()
+    loading, solver, hip, dyn = build(cfg, model_path)
+    t0 = cfg.run.t_start_s
+    t_end = t_end_s if t_end_s is not None else (
+        t0 + (cfg.run.duration_s if cfg.run.duration_s > 0 else cfg.run.cycles * loading.period_s))
+    e0, v0 = initial_state(cfg, loading, solver, hip, t0)
+    y0 = dyn.initial_state(e0, v0)
+    it = cfg.integrator
+    control = StepControl(atol=dyn.atol(), rtol=it.rtol, h_initial=it.h_initial_s, h_min=it.h_min_s,
+                          h_max=it.h_max_s, rule=it.rule, h_cap_fn=dyn.h_cap)
+    integ = AdaptiveCashKarp(dyn.rhs, dyn.n, control, on_reject=dyn.on_reject)
+    buf = np.zeros(block_size, RECORD_DTYPE)
+    all_blocks = []
+    nbuf = 0
+    steps = 0
+    next_field = t0
+    status, message = "completed", "reached the end time"
+    t = t0
+    y = y0.copy()
+    solves_before = 0
+
+    def push(rec: StageRecord, h, solves, cycles):
+        nonlocal nbuf
+        b = buf[nbuf]
+        b["time_s"] = rec.t
+        b["e_m"] = rec.e
+        b["v_mps"] = rec.v
+        b["fluid_N"] = rec.fluid
+        b["friction_N"] = rec.friction
+        b["load_N"] = rec.load
+        b["hmin_m"] = rec.hmin
+        b["pmax_Pa"] = rec.pmax
+        b["step_s"] = h
+        b["solver_cycles"] = cycles
+        b["film_solves"] = solves
+        nbuf += 1
+        if nbuf == block_size:
+            flush()
+
+    def flush():
+        nonlocal nbuf
+        if nbuf:
+            block = buf[:nbuf].copy()
+            all_blocks.append(block)
+            if on_block is not None:
+                on_block(block)
+            nbuf = 0
+
+    with dyn.context():
+        try:
+            for step in integ.advance(t, y, t_end):
+                rec = dyn.record
+                solves = dyn.film_solves - solves_before
+                solves_before = dyn.film_solves
+                if on_field is not None and rec.t >= next_field:
+                    on_field(rec.t, dyn._bank[0])
+                    next_field += cfg.output.field_interval_s
+                push(rec, step.h_used, solves, rec.cycles)
+                t, y = step.t, step.y
+                steps += 1
+                if progress is not None:
+                    progress(t, dict(steps=steps, rejected=integ.n_rejected, solves=dyn.film_solves,
+                                     hmin=rec.hmin, h=step.h_used))
+                if stop_flag is not None and stop_flag():
+                    status, message = "interrupted", f"stopped by the user at t = {t:.6f} s"
+                    break
+            else:
+                # the record of the final state
+                dyn.rhs(t, y, 0)
+                push(dyn.record, 0.0, dyn.film_solves - solves_before, dyn.record.cycles)
+        except FilmRupture as ex:
+            status, message = "ruptured", str(ex)
+        except StepSizeUnderflow as ex:
+            cause = dyn.last_failure
+            if isinstance(cause, FilmRupture):
+                status = "ruptured"
+                message = (f"film rupture: the head reaches the cup within {ex.h:.3g} s after t = {ex.t:.6f} s "
+                           f"(no step can avoid h <= 0; last accepted e = {np.round(ex.y[:3] * 1e6, 5)} um, "
+                           f"|e|/c = {np.linalg.norm(ex.y[:3]) / cfg.geometry.c_m:.6f})")
+            else:
+                status = "solver-failed"
+                message = f"step size underflow at t = {ex.t:.6f} s: {cause or ex}"
+        except SolverError as ex:
+            status, message = "solver-failed", f"at t = {t:.6f} s: {ex}"
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted at t = {t:.6f} s"
+        finally:
+            flush()
+    records = np.concatenate(all_blocks) if all_blocks else np.zeros(0, RECORD_DTYPE)
+    extra = {}
+    if isinstance(dyn, MasslessDynamics):
+        extra = dict(newton_iterations=dyn.newton_iterations, jacobian_refreshes=dyn.jacobian_refreshes)
+    return RunOutcome(status, message, t0, float(t), float(t_end), steps, integ.n_rejected,
+                      dyn.film_solves, time.perf_counter() - wall0, np.array(y[:3]), records, extra)
