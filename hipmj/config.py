@@ -165,7 +165,7 @@ class Integrator:
     rule: str = "standard"
     step_cap: float = 0.5
     rupture_hmin_m: float = 1e-9
-    balance_rtol: float = 1e-6
+    balance_rtol: float = 1e-5
 
     def __post_init__(self):
         for name in ("atol_position_m", "atol_velocity_mps", "h_initial_s", "h_min_s", "h_max_s",

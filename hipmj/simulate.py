@@ -180,6 +180,9 @@ class InertialDynamics(DynamicsBase):
         hip._xfrc_head[3:] = r.friction_torque_Nm
 
     def rhs(self, t, y, stage):
+        if not np.isfinite(y).all():   # an earlier stage of this attempt failed
+            self._dy[:] = np.nan
+            return self._dy
         hip = self.hip
         self._t = t
         self._stage = stage
@@ -234,7 +237,8 @@ class MasslessDynamics(DynamicsBase):
     def __init__(self, *a):
         super().__init__(*a)
         self.n = 3
-        self._v = np.zeros((6, 3))   # last head velocity per stage: Newton's first guess
+        self._hist_t = [-math.inf, -math.inf]   # times of the last two balances (s)
+        self._hist_v = np.zeros((2, 3))         # their head velocities (m/s): Newton's first guess
         self._J = None               # dF/dv, N s/m, Broyden-updated
         self._dy = np.zeros(3)
         self.newton_iterations = 0
@@ -271,7 +275,12 @@ class MasslessDynamics(DynamicsBase):
         load = self.loading.load(t)
         f_ext = load + self.m * self.g_grid
         tol = self.cfg.integrator.balance_rtol * max(float(np.linalg.norm(f_ext)), 1e-9)
-        v = self._v[stage].copy()
+        # first guess: linear extrapolation in time of the last two balanced velocities
+        (t1, t2), h = self._hist_t, self._hist_v
+        if t2 > t1 > -math.inf and t != t2:
+            v = h[1] + (h[1] - h[0]) * ((t - t2) / (t2 - t1))
+        else:
+            v = h[1].copy()
         R, r = self._force(t, e, v, omega, stage, f_ext)
         refreshed = False
         for it in range(40):
@@ -303,9 +312,11 @@ class MasslessDynamics(DynamicsBase):
         else:
             raise SolverError(f"massless force balance did not converge at t = {t:.6f} s "
                               f"(residual {np.linalg.norm(R):.3e} N, tolerance {tol:.3e} N)")
-        self._v[stage] = v
-        if stage == 0:
-            self._v[1:] = v
+        if t != self._hist_t[1]:
+            self._hist_t[0] = self._hist_t[1]
+            self._hist_v[0] = self._hist_v[1]
+        self._hist_t[1] = t
+        self._hist_v[1] = v
         # MuJoCo holds the model: write state and wrench, check the balance through mj_forward
         hip = self.hip
         hip.set_rotation(self.loading.quaternion(t), omega)
@@ -317,6 +328,9 @@ class MasslessDynamics(DynamicsBase):
         return v, r, load
 
     def rhs(self, t, y, stage):
+        if not np.isfinite(y).all():   # an earlier stage of this attempt failed
+            self._dy[:] = np.nan
+            return self._dy
         try:
             v, r, load = self.balance(t, y, stage)
         except (FilmRupture, SolverError) as ex:
