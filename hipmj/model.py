@@ -169,8 +169,9 @@ class HipModel:
                 f"body 'head' has its centre of mass at {m.body_ipos[hb].tolist()} m, not at "
                 "its origin: the translational and rotational blocks of the mass matrix "
                 "would couple (fix: <inertial pos=\"0 0 0\" .../>)")
-        if np.any(m.dof_damping[self.qvel_adr_translation] != 0.0):
-            raise ModelError("the head's slide joints have damping (fix: damping=\"0\")")
+        # Damping on the slides is allowed: it acts through mj_forward in the inertial mode
+        # (a test uses it to settle the head); the massless mode ignores passive forces.
+        self.slide_damping = np.array(m.dof_damping[self.qvel_adr_translation])
 
         # Geometry of the slides in the world frame, at qpos0 (the head's parent chain must
         # be static): slide axes = world x, y, z; head origin at the cup centre.

@@ -81,6 +81,38 @@ class Loading:
         return self.R @ np.asarray(v_anatomical, float)
 
 
+class ConstantLoading:
+    """A steady load and rotation (grid frame): for checks against steady solutions and
+    for users who want a fixed operating point. `period_s` only sets the cycle length used
+    by run.cycles and the reports."""
+
+    def __init__(self, load_N, omega_radps=(0.0, 0.0, 0.0), period_s: float = 1.0, R=None):
+        self._load = np.array(load_N, float)
+        self._omega = np.array(omega_radps, float)
+        self.period_s = float(period_s)
+        self.R = np.eye(3) if R is None else np.asarray(R, float)
+        self._quat = np.array([1.0, 0.0, 0.0, 0.0])
+        self._axis = np.zeros(3)
+
+    def load(self, t: float) -> np.ndarray:
+        return self._load
+
+    def omega(self, t: float) -> np.ndarray:
+        return self._omega
+
+    def quaternion(self, t: float) -> np.ndarray:
+        # rotation by |omega| t about the fixed axis omega
+        w = float(np.linalg.norm(self._omega))
+        if w == 0.0:
+            return self._quat
+        self._axis[:] = self._omega / w
+        mujoco.mju_axisAngle2Quat(self._quat, self._axis, w * t)
+        return self._quat
+
+    def to_grid(self, v) -> np.ndarray:
+        return self.R @ np.asarray(v, float)
+
+
 # ----------------------------------------------------------------------------- records
 @dataclass
 class StageRecord:
@@ -380,9 +412,11 @@ class RunOutcome:
     extra: dict = field(default_factory=dict)
 
 
-def build(cfg: RunConfig, model_path=None):
-    """Loading, film solver, MuJoCo model and dynamics for a config (all validation first)."""
-    loading = Loading(cfg)
+def build(cfg: RunConfig, model_path=None, loading=None):
+    """Loading, film solver, MuJoCo model and dynamics for a config (all validation first).
+    `loading`: anything with load(t), omega(t), quaternion(t), to_grid(v) and period_s
+    (default: the config's gait cycle)."""
+    loading = Loading(cfg) if loading is None else loading
     solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model,
                         cfg.film.squeeze)
     g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
@@ -406,7 +440,7 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
 
 
 def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_size: int = 100,
-             model_path=None, t_end_s: float | None = None, stop_flag=None) -> RunOutcome:
+             model_path=None, t_end_s: float | None = None, stop_flag=None, loading=None) -> RunOutcome:
     """Run the coupled simulation of `cfg`.
 
     on_block(records): called with each block of accepted records (RECORD_DTYPE) as soon
@@ -415,7 +449,7 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
     progress(t, info): called after every accepted step. stop_flag(): True to stop cleanly.
     """
     wall0 = time.perf_counter()
-    loading, solver, hip, dyn = build(cfg, model_path)
+    loading, solver, hip, dyn = build(cfg, model_path, loading)
     t0 = cfg.run.t_start_s
     t_end = t_end_s if t_end_s is not None else (
         t0 + (cfg.run.duration_s if cfg.run.duration_s > 0 else cfg.run.cycles * loading.period_s))
