@@ -184,6 +184,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite an existing results folder")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the Markdown")
     p.set_defaults(func=lambda a: __import__("hipmj.validate", fromlist=["cli_main"]).cli_main(a))
+    p = sub.add_parser("sweep", help="parameter study: many runs from a SWEEP.toml (process pool or Dask)")
+    p.add_argument("sweep_file", help="SWEEP.toml: a base config plus the parameters to vary")
+    p.add_argument("--out", default=None, help="results folder (default results/sweep-<name>)")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (default: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument("--local-pool", action="store_true", help="use a local process pool even if Dask is installed")
+    p.add_argument("--resume", action="store_true", help="skip cases whose results are complete")
+    p.add_argument("--force", action="store_true", help="overwrite an existing results folder")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=lambda a: __import__("hipmj.sweep", fromlist=["cli_main"]).cli_main(a))
     return ap
 
 
