@@ -168,10 +168,10 @@ class FilmSolver:
         # "solving" the round-off noise to a relative tolerance is meaningless and the
         # cavitating multigrid stalls on such rough data, so treat it as exactly zero.
         n0 = int(g.ni[0] * g.nj[0])
-        umax = max(float(np.abs(self.ut_face[:n0]).max()), float(np.abs(self.up_face[:n0]).max()))
+        umax = max(K.max_abs(0, n0, self.ut_face), K.max_abs(0, n0, self.up_face))
         fscale = (0.5 * Rc * (c + float(np.linalg.norm(e))) * umax * (1.0 / g.dtheta[0] + 1.0 / g.dphi[0])
                   + (Rc * Rc * float(np.linalg.norm(v)) if self.squeeze else 0.0))
-        if float(np.linalg.norm(self.f0[:n0])) <= 64.0 * np.finfo(float).eps * fscale * np.sqrt(n0):
+        if np.sqrt(K.norm2(0, n0, self.f0)) <= 64.0 * np.finfo(float).eps * fscale * np.sqrt(n0):
             self.f0[:] = 0.0
         fmg = not (warm and self.has_solution) and opt.full_multigrid
         if not (warm and self.has_solution) and not opt.full_multigrid:
@@ -200,6 +200,10 @@ class FilmSolver:
         K.film_integrals(int(g.ni[0]), nj0, g.sin_theta[: g.ni[0]], g.cos_theta[: g.ni[0]],
                          g.sin_phi[:nj0], g.cos_phi[:nj0], g.dtheta[0], g.dphi[0], Rc, c, mu, e,
                          self.p[:n0], self.ut_node, self.up_node, out)
+        if not np.all(np.isfinite(out)):
+            self.has_solution = False
+            raise SolverError(f"film solver produced non-finite forces at e = {e * 1e6} um, v = {v} m/s, "
+                              f"omega = {w} rad/s (residual {rel:.3e})", cycles=cycles, residual=rel)
         ncav = out[12]
         nint = (g.ni[0] - 2) * (g.nj[0] - 2)
         return FilmResult(

@@ -261,6 +261,19 @@ def velocity_check() -> dict:
     res["fig7d_modified_U_phi_theta90"] = {
         "ours_mps": [lo, hi], "paper_mps": list(FIG7D_PUBLISHED_MPS),
         "holds": bool(round(lo, 4) == FIG7D_PUBLISHED_MPS[0] and round(hi, 4) == FIG7D_PUBLISHED_MPS[1])}
+    # investigated alternative: e0 and v0 given in the anatomical frame (hipmj's default
+    # cup orientation, inclination 45 deg, anteversion 15 deg) rotated into the grid
+    # frame, Omega in the grid frame. hipmj's own mapping, not the paper's.
+    from .frames import rotation_grid_from_anatomical
+    Rg = rotation_grid_from_anatomical()
+    ut, up = get_velocity_model("modified").evaluate(th, ph, GEOMETRY.Rc_m, GEOMETRY.c_m, Rg @ np.array(FIG_E0_M),
+                                                     Rg @ np.array(FIG_V0_MPS), FIG_OMEGA)
+    i90 = int(np.argmin(np.abs(th - math.pi / 2)))
+    res["modified_e0v0_anatomical"] = {
+        "U_theta_max": float(ut.max()), "U_theta_min": float(ut.min()), "U_phi_max": float(up.max()),
+        "U_phi_min": float(up.min()), "U_phi_theta90": [float(up[i90].min()), float(up[i90].max())]}
+    # translation part alone at theta = 90 deg: v0 . e_phi spans +/- |v0_xy|
+    res["v0_tangential_amplitude_theta90_mps"] = float(math.hypot(FIG_V0_MPS[0], FIG_V0_MPS[1]))
     # Goenka-Booker U_theta is a function of phi only (a check of the paper's remark)
     ut_gb = f["goenka-booker"][0]
     res["gb_U_theta_depends_on_theta"] = bool(np.ptp(ut_gb, axis=0).max() > 1e-12)
@@ -723,7 +736,26 @@ def run_validation(quick: bool = False, compare_dir=None, folder: Path | None = 
     f7 = vc["fig7d_modified_U_phi_theta90"]
     md.append(f"| modified | U_phi range at theta = 90 deg (Fig. 7d) | {f7['ours_mps'][0]:.5f} to {f7['ours_mps'][1]:.5f} | "
               f"{f7['paper_mps'][0]:.4f} to {f7['paper_mps'][1]:.4f} | {'holds' if f7['holds'] else 'does not hold'} |")
-    md += ["", "Goenka-Booker U_theta depends on phi only: "
+    alt = vc["modified_e0v0_anatomical"]
+    amp = vc["v0_tangential_amplitude_theta90_mps"]
+    n_gb = sum(r["holds"] for r in vc["goenka-booker"].values())
+    n_mo = sum(r["holds"] for r in vc["modified"].values())
+    md += ["", f"Goenka-Booker: {n_gb} of 4 extremes hold. Modified: {n_mo} of 4 hold, and Fig. 7d does "
+           f"{'' if f7['holds'] else 'not '}hold. At theta = 90 deg the modified U_phi is the Goenka-Booker "
+           f"value Rc omega_z = {GEOMETRY.Rc_m * FIG_OMEGA[2] * 1e3:.2f} mm/s plus v0 . e_phi (amplitude "
+           f"|v0_xy| = {amp * 1e3:.2f} mm/s) plus terms of order |e| |Omega| (< 0.02 mm/s), so with the "
+           f"printed v0 in the grid frame it must span about {(GEOMETRY.Rc_m * FIG_OMEGA[2] - amp) * 1e3:.1f} to "
+           f"{(GEOMETRY.Rc_m * FIG_OMEGA[2] + amp) * 1e3:.1f} mm/s over phi in [45, 225] deg; the paper's "
+           "-6.9 to -4.4 mm/s implies a tangential translation of only about 1.3 mm/s there, i.e. the "
+           "paper's figure cannot have used v0 in this frame as printed. Investigated alternative: e0 and "
+           "v0 read in the anatomical frame and rotated into the grid frame by hipmj's default cup "
+           "orientation (inclination 45 deg, anteversion 15 deg; hipmj's own mapping, the paper gives none), "
+           f"Omega in the grid frame: U_theta {alt['U_theta_min'] * 1e3:.2f} to {alt['U_theta_max'] * 1e3:.2f} mm/s "
+           f"(paper -9.9 to 5.3), U_phi {alt['U_phi_min'] * 1e3:.2f} to {alt['U_phi_max'] * 1e3:.2f} mm/s "
+           f"(paper -12.4 to 9.1), U_phi at theta = 90 deg {alt['U_phi_theta90'][0] * 1e3:.2f} to "
+           f"{alt['U_phi_theta90'][1] * 1e3:.2f} mm/s (paper -6.9 to -4.4): the surface extremes come close, "
+           "Fig. 7d does not; neither reading reproduces all of the modified-model numbers.", ""]
+    md += ["Goenka-Booker U_theta depends on phi only: "
            f"{'no, it varies with theta (unexpected)' if vc['gb_U_theta_depends_on_theta'] else 'confirmed'}.", ""]
     if folder is not None:
         plot_velocities(folder)

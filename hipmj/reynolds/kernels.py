@@ -184,6 +184,16 @@ def residual(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, r):
 
 
 @njit(cache=True)
+def max_abs(o, n, a):
+    m = 0.0
+    for k in range(n):
+        x = abs(a[o + k])
+        if x > m:
+            m = x
+    return m
+
+
+@njit(cache=True)
 def norm2(o, n, a):
     ss = 0.0
     for k in range(n):
@@ -353,6 +363,8 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
                              gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr)
     rel = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
     cycles = 0
+    if not np.isfinite(rel):
+        return 2, cycles, rel, work
     while rel > tol:
         if cycles >= max_cycles:
             return 1, cycles, rel, work
