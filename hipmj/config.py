@@ -6,15 +6,67 @@ ConfigError naming the field and the fix.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any
+
+import numpy as np
 
 from .errors import ConfigError
 
 
+def _is_number(value) -> bool:
+    """A real number (int or float, numpy scalars included), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _as_float(value) -> float:
+    """float(value), with ints too large for a float mapped to +-inf (caught as non-finite)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+
+
 def _positive(name: str, value: float, fix: str):
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+    if not _is_number(value) or not math.isfinite(_as_float(value)) or value <= 0:
         raise ConfigError(name, f"must be a positive finite number, got {value!r}", fix)
+
+
+def _finite(name: str, value, fix: str, lo: float = -math.inf, hi: float = math.inf,
+            hi_open: bool = False, what: str = "") -> None:
+    """A finite real number (not a bool) in [lo, hi] (or [lo, hi) with hi_open)."""
+    ok = _is_number(value) and math.isfinite(_as_float(value))
+    if ok:
+        v = _as_float(value)
+        ok = lo <= v and (v < hi if hi_open else v <= hi)
+    if not ok:
+        rng = what or (f"in [{lo:g}, {hi:g}{')' if hi_open else ']'}" if math.isfinite(hi)
+                       else f">= {lo:g}" if math.isfinite(lo) else "")
+        raise ConfigError(name, f"must be a finite number {rng}, got {value!r}".replace("  ", " "), fix)
+
+
+def _integer(name: str, value, lo: int, hi: int, fix: str) -> None:
+    """An integer (not a bool, not a float such as 64.0) in [lo, hi]."""
+    if (not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_))
+            or not lo <= value <= hi):
+        raise ConfigError(name, f"must be an integer in [{lo}, {hi}], got {value!r}", fix)
+
+
+def _boolean(name: str, value, fix: str) -> None:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(name, f"must be true or false, got {value!r}", fix)
+
+
+def _choice(name: str, value, choices: tuple, what: str, fix: str | None = None) -> None:
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(name, f"unknown {what} {value!r}", fix or f"choose one of {list(choices)}")
+
+
+#: Upper limits that keep a run inside memory; far beyond any sensible setting.
+MAX_GRID_INTERVALS = 8192
+MAX_LEVELS = 30
+MAX_CYCLES = 100_000
 
 
 @dataclass(frozen=True)
@@ -50,10 +102,13 @@ class GridSpec:
     def __post_init__(self):
         for name in ("n_theta", "n_phi"):
             v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 8:
+            if not isinstance(v, (int, np.integer)) or isinstance(v, (bool, np.bool_)) or v < 8:
                 raise ConfigError(f"grid.{name}", f"must be an integer >= 8, got {v!r}", "use e.g. 64, 128 or 256 intervals")
-        if not isinstance(self.beta_deg, (int, float)) or not (0.0 <= self.beta_deg < 180.0):
-            raise ConfigError("grid.beta_deg", f"must be in [0, 180) degrees, got {self.beta_deg!r}",
+            if v > MAX_GRID_INTERVALS:
+                raise ConfigError(f"grid.{name}", f"{v} intervals is more than the {MAX_GRID_INTERVALS} a "
+                                  "film workspace fits in memory", "use at most 1024 (256 is mesh-converged)")
+        if not _is_number(self.beta_deg) or not (0.0 <= _as_float(self.beta_deg) < 180.0):
+            raise ConfigError("grid.beta_deg", f"must be a number in [0, 180) degrees, got {self.beta_deg!r}",
                               "the paper uses 45")
 
 
@@ -80,20 +135,24 @@ class SolverOptions:
     full_multigrid: bool = True
 
     def __post_init__(self):
-        if self.levels is not None and (not isinstance(self.levels, int) or self.levels < 1):
-            raise ConfigError("solver.levels", f"must be a positive integer or unset, got {self.levels!r}",
-                              "leave unset for full depth, or 3 for the paper's V-cycle")
-        if self.cycle not in ("V", "W"):
+        if self.levels is not None:
+            _integer("solver.levels", self.levels, 1, MAX_LEVELS,
+                     "leave unset for full depth, or 3 for the paper's V-cycle")
+        if not isinstance(self.cycle, str) or self.cycle not in ("V", "W"):
             raise ConfigError("solver.cycle", f"must be 'V' or 'W', got {self.cycle!r}", "use 'V'")
-        if self.smoother not in ("line", "point"):
+        if not isinstance(self.smoother, str) or self.smoother not in ("line", "point"):
             raise ConfigError("solver.smoother", f"must be 'line' or 'point', got {self.smoother!r}", "use 'line'")
         for name in ("pre_sweeps", "post_sweeps", "coarse_sweeps", "max_cycles", "coarsest"):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < (0 if name.endswith("sweeps") and name != "coarse_sweeps" else 1):
-                raise ConfigError(f"solver.{name}", f"must be a non-negative integer, got {v!r}", "use the default")
+            lo = 0 if name in ("pre_sweeps", "post_sweeps") else 1
+            hi = MAX_CYCLES if name == "max_cycles" else 10_000
+            default = getattr(SolverOptions, name)
+            _integer(f"solver.{name}", v, lo, hi, f"use the default, {default}")
         if self.pre_sweeps + self.post_sweeps < 1:
             raise ConfigError("solver.pre_sweeps", "pre_sweeps + post_sweeps must be >= 1", "use 1 and 1")
         _positive("solver.tol", self.tol, "a relative residual such as 1e-8")
+        _boolean("solver.cavitation", self.cavitation, "true (Swift-Stieber, p >= 0) or false (full Sommerfeld)")
+        _boolean("solver.full_multigrid", self.full_multigrid, "true (the default) or false")
 
 
 # ============================================================================ run config
@@ -103,20 +162,26 @@ FRAMES = ("anatomical", "grid")
 
 
 def _vec3(name: str, value, fix: str) -> tuple:
+    if isinstance(value, (str, bytes, dict, set, frozenset)) or not hasattr(value, "__iter__"):
+        raise ConfigError(name, f"must be a list of three numbers, got {value!r}", fix)
     try:
-        t = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
+        items = list(value)
+    except TypeError:
         raise ConfigError(name, f"must be a list of three numbers, got {value!r}", fix) from None
+    if not all(_is_number(x) for x in items):
+        raise ConfigError(name, f"must be a list of three numbers, got {value!r}", fix)
+    t = tuple(_as_float(x) for x in items)
     if len(t) != 3 or not all(math.isfinite(x) for x in t):
         raise ConfigError(name, f"must be three finite numbers, got {value!r}", fix)
     return t
 
 
 def _check_type(name, value, types, fix):
+    what = {"str": "a string", "bool": "true or false"}.get(types[0].__name__, types[0].__name__)
     if isinstance(value, bool) and bool not in types:
-        raise ConfigError(name, f"must be {types[0].__name__}, got {value!r}", fix)
+        raise ConfigError(name, f"must be {what}, got {value!r}", fix)
     if not isinstance(value, types):
-        raise ConfigError(name, f"must be {types[0].__name__}, got {value!r}", fix)
+        raise ConfigError(name, f"must be {what}, got {value!r}", fix)
 
 
 @dataclass(frozen=True)
@@ -128,7 +193,10 @@ class FilmOptions:
     def __post_init__(self):
         from .velocity import get_velocity_model
         _check_type("film.velocity_model", self.velocity_model, (str,), "goenka-booker or modified")
-        get_velocity_model(self.velocity_model)
+        try:
+            get_velocity_model(self.velocity_model)
+        except ConfigError as ex:
+            raise ConfigError("film.velocity_model", ex.problem, ex.fix) from None
         _check_type("film.squeeze", self.squeeze, (bool,), "true (physics) or false (the paper)")
 
 
@@ -141,7 +209,7 @@ class Dynamics:
     gravity_anatomical_mps2: tuple = (0.0, 0.0, -9.81)
 
     def __post_init__(self):
-        if self.mode not in DYNAMICS_MODES:
+        if not isinstance(self.mode, str) or self.mode not in DYNAMICS_MODES:
             raise ConfigError("dynamics.mode", f"unknown dynamics mode {self.mode!r}", f"choose one of {DYNAMICS_MODES}")
         _positive("dynamics.head_mass_kg", self.head_mass_kg, "about 0.1 kg for a 28 mm CoCr head, 0.05 for alumina")
         object.__setattr__(self, "gravity_anatomical_mps2",
@@ -155,27 +223,29 @@ class Integrator:
     step_cap: h * omega_film <= step_cap in the inertial mode (omega_film from the cheap
     stiffness estimate |F_fluid| / hmin); 0 disables it (the paper). rule: 'standard' or
     'halving' (the paper). rupture_hmin_m: a film thinner than this stops the run as a
-    rupture. balance_rtol: massless force balance, relative to the applied load."""
+    rupture. balance_rtol: massless force balance, relative to the applied load.
+    film_tol: the film solver's residual tolerance inside a run (replaces solver.tol there;
+    measured force error of a warm solve ~2e-8 relative at the default 1e-6; 1e-5 is too
+    loose: Newton then stalls at ~2e-5 of the load, above balance_rtol)."""
     atol_position_m: float = 1e-9
     atol_velocity_mps: float = 1e-4
     rtol: float = 0.0
     h_initial_s: float = 1e-6
     h_min_s: float = 1e-12
-    h_max_s: float = 2e-3
+    h_max_s: float = 5e-3
     rule: str = "standard"
     step_cap: float = 0.5
     rupture_hmin_m: float = 1e-9
     balance_rtol: float = 1e-5
+    film_tol: float = 1e-6
 
     def __post_init__(self):
         for name in ("atol_position_m", "atol_velocity_mps", "h_initial_s", "h_min_s", "h_max_s",
-                     "rupture_hmin_m", "balance_rtol"):
+                     "rupture_hmin_m", "balance_rtol", "film_tol"):
             _positive(f"integrator.{name}", getattr(self, name), "see the README's integrator section")
-        if not isinstance(self.rtol, (int, float)) or self.rtol < 0:
-            raise ConfigError("integrator.rtol", f"must be >= 0, got {self.rtol!r}", "use 0")
-        if not isinstance(self.step_cap, (int, float)) or self.step_cap < 0:
-            raise ConfigError("integrator.step_cap", f"must be >= 0, got {self.step_cap!r}", "use 0.5 (0 disables the cap)")
-        if self.rule not in ("standard", "halving", "pi"):
+        _finite("integrator.rtol", self.rtol, "use 0", lo=0.0)
+        _finite("integrator.step_cap", self.step_cap, "use 0.5 (0 disables the cap)", lo=0.0)
+        if not isinstance(self.rule, str) or self.rule not in ("standard", "halving", "pi"):
             raise ConfigError("integrator.rule", f"unknown rule {self.rule!r}", "standard, pi or halving")
         if self.h_initial_s < self.h_min_s or self.h_max_s < self.h_initial_s:
             raise ConfigError("integrator.h_initial_s", "needs h_min_s <= h_initial_s <= h_max_s", "e.g. 1e-12, 1e-6, 2e-3")
@@ -191,7 +261,7 @@ class Gait:
 
     def __post_init__(self):
         _check_type("gait.file", self.file, (str,), "a path to a gait CSV, or '' for the bundled cycle")
-        if self.format not in ("hipmj", "orthoload"):
+        if not isinstance(self.format, str) or self.format not in ("hipmj", "orthoload"):
             raise ConfigError("gait.format", f"unknown format {self.format!r}", "hipmj or orthoload")
         _positive("gait.body_weight_N", self.body_weight_N, "body weight in newtons, e.g. 836")
         _check_type("gait.allow_aperiodic", self.allow_aperiodic, (bool,), "true or false")
@@ -206,7 +276,7 @@ class Cup:
     def __post_init__(self):
         for name, lo, hi in (("inclination_deg", 0.0, 90.0), ("anteversion_deg", -45.0, 60.0)):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not (lo <= v <= hi):
+            if not _is_number(v) or not (lo <= _as_float(v) <= hi):
                 raise ConfigError(f"cup.{name}", f"must be a number in [{lo}, {hi}] degrees, got {v!r}",
                                   "typical: inclination 40-45, anteversion 15-20")
 
@@ -221,9 +291,9 @@ class Initial:
     frame: str = "anatomical"
 
     def __post_init__(self):
-        if self.mode not in INITIAL_MODES:
+        if not isinstance(self.mode, str) or self.mode not in INITIAL_MODES:
             raise ConfigError("initial.mode", f"unknown initial state {self.mode!r}", f"choose one of {INITIAL_MODES}")
-        if self.frame not in FRAMES:
+        if not isinstance(self.frame, str) or self.frame not in FRAMES:
             raise ConfigError("initial.frame", f"unknown frame {self.frame!r}", f"choose one of {FRAMES}")
         object.__setattr__(self, "e_um", _vec3("initial.e_um", self.e_um, "three numbers in micrometres"))
         object.__setattr__(self, "v_mps", _vec3("initial.v_mps", self.v_mps, "three numbers in m/s"))
@@ -237,11 +307,11 @@ class Run:
     duration_s: float = 0.0
 
     def __post_init__(self):
-        if not isinstance(self.cycles, int) or isinstance(self.cycles, bool) or self.cycles < 1:
+        if not isinstance(self.cycles, (int, np.integer)) or isinstance(self.cycles, bool) or self.cycles < 1:
             raise ConfigError("run.cycles", f"must be an integer >= 1, got {self.cycles!r}", "e.g. 4 (the paper)")
         for name in ("t_start_s", "duration_s"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+            if not _is_number(v) or not math.isfinite(_as_float(v)) or v < 0:
                 raise ConfigError(f"run.{name}", f"must be a finite number >= 0, got {v!r}", "seconds")
 
 
@@ -254,6 +324,8 @@ class Output:
 
     def __post_init__(self):
         _positive("output.field_interval_s", self.field_interval_s, "seconds of simulated time, e.g. 0.01")
+        _boolean("output.rerun", self.rerun, "true (write run.rrd) or false")
+        _boolean("output.plots", self.plots, "true (write the PNG plots) or false")
 
 
 @dataclass(frozen=True)
@@ -272,6 +344,24 @@ class RunConfig:
     output: Output = Output()
 
     def __post_init__(self):
+        for f in fields(self):
+            sec = getattr(self, f.name)
+            if not isinstance(sec, _SECTION_CLASSES[f.name]):
+                raise ConfigError(f.name, f"must be a {_SECTION_CLASSES[f.name].__name__}, got {sec!r}",
+                                  f"build it with hipmj.config.{_SECTION_CLASSES[f.name].__name__}(...)")
+        # the multigrid depth must fit the grid now, not when the film solver is built
+        # (hipmj.grid.CupGrid makes the same check)
+        lv = self.solver.levels
+        if lv is not None:
+            div = 2 ** (lv - 1)
+            for name in ("n_theta", "n_phi"):
+                n = getattr(self.grid, name)
+                if n % div or n // div < 2:
+                    k = div * max(2, round(n / div))
+                    raise ConfigError(f"grid.{name}", f"{n} intervals cannot be coarsened {lv - 1} times for "
+                                      f"solver.levels = {lv} (needs a multiple of {div} with at least 2 "
+                                      f"intervals left)", f"use a multiple of {div}, e.g. {k}, fewer solver.levels, "
+                                      "or leave solver.levels unset (full depth)")
         if self.dynamics.mode == "massless" and not self.film.squeeze:
             raise ConfigError("film.squeeze", "the massless mode needs the squeeze term: without it the "
                               "film force does not depend on the head velocity and the force balance has no solution",
@@ -357,20 +447,29 @@ def _merge(base: dict, over: dict) -> dict:
 
 def config_from_dict(d: dict) -> RunConfig:
     """Build and validate a RunConfig from nested dicts (TOML layout)."""
+    if not isinstance(d, dict):
+        raise ConfigError("config", f"must be a table of sections, got {d!r}",
+                          "write [geometry], [grid], ... sections as in the README")
     sections = {}
     for sec, vals in d.items():
-        if sec not in _SECTION_CLASSES:
-            raise ConfigError(sec, "unknown section", f"valid sections: {sorted(_SECTION_CLASSES)}")
+        if not isinstance(sec, str) or sec not in _SECTION_CLASSES:
+            raise ConfigError(str(sec), "unknown section", f"valid sections: {sorted(_SECTION_CLASSES)}")
+        if not isinstance(vals, dict):
+            raise ConfigError(sec, f"must be a table [{sec}] of keys, got {vals!r}", f"write [{sec}] and its keys")
         cls = _SECTION_CLASSES[sec]
         names = {f.name for f in fields(cls) if f.init}
         for k in vals:
-            if k not in names:
+            if not isinstance(k, str) or k not in names:
                 raise ConfigError(f"{sec}.{k}", "unknown key", f"valid keys of [{sec}]: {sorted(names)}")
-        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in vals.items()}
+        types = {f.name: f.type for f in fields(cls)}
+        # lists become tuples only where a tuple goes (vectors); elsewhere the type check
+        # reports the list as the user wrote it
+        kw = {k: (tuple(v) if isinstance(v, list) and types[k] in ("tuple", tuple) else v)
+              for k, v in vals.items()}
         # integers given as floats in grid/solver/run are an error, floats given as ints are fine
-        for f in fields(cls):
-            if f.name in kw and f.type in ("float", float) and isinstance(kw[f.name], int) and not isinstance(kw[f.name], bool):
-                kw[f.name] = float(kw[f.name])
+        for k, v in kw.items():
+            if types[k] in ("float", float) and isinstance(v, int) and not isinstance(v, bool):
+                kw[k] = _as_float(v)
         try:
             sections[sec] = cls(**kw)
         except ConfigError:
@@ -397,7 +496,7 @@ def parse_override(text: str) -> tuple[str, str, Any]:
 def load_config(path: str | None = None, preset: str = "default", overrides: tuple = ()) -> RunConfig:
     """Preset, then the TOML file, then --set overrides; validated before any work."""
     import tomllib
-    if preset not in PRESETS:
+    if not isinstance(preset, str) or preset not in PRESETS:
         raise ConfigError("--preset", f"unknown preset {preset!r}", f"choose one of {sorted(PRESETS)}")
     d = _merge({}, PRESETS[preset])
     if path:
@@ -408,6 +507,11 @@ def load_config(path: str | None = None, preset: str = "default", overrides: tup
             raise ConfigError("--config", f"file {path!r} not found", "give the path of a TOML config") from None
         except tomllib.TOMLDecodeError as ex:
             raise ConfigError("--config", f"{path}: not valid TOML ({ex})", "fix the TOML syntax") from None
+        except UnicodeDecodeError as ex:
+            raise ConfigError("--config", f"{path}: not UTF-8 text ({ex})", "save the config as UTF-8 TOML") from None
+        except OSError as ex:
+            raise ConfigError("--config", f"cannot read {path!r}: {ex.strerror or ex}",
+                              "give the path of a readable TOML file") from None
     for o in overrides:
         sec, key, val = parse_override(o)
         d = _merge(d, {sec: {key: val}})

@@ -177,7 +177,7 @@ class GaitInterpolant:
             return self._last
         t = float(t)
         if not math.isfinite(t):
-            raise ValueError(f"gait time must be finite, got {t}")
+            raise ConfigError("time_s", f"gait time must be finite, got {t}", "pass a finite time in s")
         tau = t % self.period_s
         i = bisect.bisect_right(self._knots, tau) - 1
         d = tau - self._knots[i]
@@ -265,7 +265,8 @@ def _finish(path: Path, t, force_N, angles_rad, *, allow_aperiodic: bool, source
     if t.size < 4:
         raise GaitDataError(f"{path}: only {t.size} data rows; a gait cycle needs at least 4 "
                             f"(fix: give the whole cycle, typically 100-200 rows)")
-    dt = np.diff(t)
+    with np.errstate(over="ignore", invalid="ignore"):
+        dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
         where = f"line {lines[k + 1]}" if lines is not None else f"row {k + 2}"
@@ -274,17 +275,27 @@ def _finish(path: Path, t, force_N, angles_rad, *, allow_aperiodic: bool, source
             f"{path}: column {columns[0]!r}, {where}: {kind} time {t[k + 1]:g} after "
             f"{t[k]:g}; times must increase strictly (fix: sort the rows and drop repeated "
             f"samples; only the LAST row repeats the first, one period later)")
-    period = float(t[-1] - t[0])
-    t = t - t[0]
-    y = np.hstack([force_N, angles_rad])
-    y = _check_periodic(y, str(path), allow_aperiodic, period, t)
-    fmag = np.linalg.norm(y[:, :3], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        period = float(t[-1] - t[0])
+        t = t - t[0]
+    if not math.isfinite(period) or np.any(np.diff(t) <= 0):
+        raise GaitDataError(
+            f"{path}: column {columns[0]!r}: the times (from {t[0]:g} to {t[-1]:g} s) are too "
+            f"large or too closely spaced to be resolved in double precision (fix: give times "
+            f"in seconds, one gait cycle of about 1 s)")
+    y = np.hstack([np.asarray(force_N, dtype=float), np.asarray(angles_rad, dtype=float)])
+    _check_finite(path, y, columns, "after unit conversion")
+    with np.errstate(over="ignore", invalid="ignore"):
+        y = _check_periodic(y, str(path), allow_aperiodic, period, t)
+    _check_finite(path, y, columns, "after closing the seam of the cycle")
+    with np.errstate(over="ignore", invalid="ignore"):
+        fmag = np.linalg.norm(y[:, :3], axis=1)
+        rates = np.abs(np.diff(y[:, 3:], axis=0)) / np.diff(t)[:, None]
     if fmag.max() > ABSURD_FORCE_N:
         k = int(np.argmax(fmag))
         warnings.warn(f"{path}: force columns {columns[1:4]} reach {fmag.max():.4g} N at "
                       f"t = {t[k]:.4g} s (> {ABSURD_FORCE_N:g} N); check the force unit and "
                       f"the body weight", stacklevel=3)
-    rates = np.abs(np.diff(y[:, 3:], axis=0)) / np.diff(t)[:, None]
     if rates.max() > ABSURD_RATE_RAD_S:
         k = int(np.argmax(rates.max(axis=0)))
         warnings.warn(f"{path}: column {columns[4 + k]!r} changes at up to {rates.max():.3g} "
@@ -293,10 +304,23 @@ def _finish(path: Path, t, force_N, angles_rad, *, allow_aperiodic: bool, source
     return GaitCycle(t, y[:, :3], y[:, 3:], period, source, body_weight_N)
 
 
+def _check_finite(path, y: np.ndarray, columns, when: str) -> None:
+    """GaitDataError if a force or angle overflowed (absurd magnitudes or body weight)."""
+    bad = ~np.isfinite(y)
+    if bad.any():
+        r, c = (int(x) for x in np.argwhere(bad)[0])
+        raise GaitDataError(
+            f"{path}: column {columns[1 + c]!r}, data row {r + 1}: the value is too large to "
+            f"represent {when} (it overflows to {y[r, c]}); fix: give forces in N or %BW "
+            f"(about 100-5000 N), angles in degrees and a body weight in N")
+
+
 def _body_weight(value, path: Path) -> float:
     try:
+        if isinstance(value, (bool, np.bool_)):
+            raise TypeError("a bool is not a weight")
         bw = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError("gait.body_weight_N", f"must be a number in N, got {value!r}",
                           "give the patient's body weight in newtons, e.g. 836") from None
     if not math.isfinite(bw) or bw <= 0:
@@ -347,7 +371,12 @@ def load_gait_csv(path, body_weight_N: float | None = None,
             if m and names is None:
                 header.setdefault(m.group(1).lower(), m.group(2))
             continue
-        fields = [f.strip() for f in next(csv.reader([s]))]
+        try:
+            fields = [f.strip() for f in next(csv.reader([s]))]
+        except csv.Error as exc:
+            raise GaitDataError(f"{p}: line {ln} is not a CSV row ({exc}); fix: plain "
+                                f"comma-separated values without stray quotes or NUL "
+                                f"characters") from None
         if names is None:
             names = fields
             names_line = ln
@@ -407,7 +436,8 @@ def load_gait_csv(path, body_weight_N: float | None = None,
                               f"{p} gives forces in %BW but no body weight is known",
                               "set gait.body_weight_N (N) or add '# body_weight_N: <N>' "
                               "to the file header")
-        force = data[:, 1:4] * (bw / 100.0)
+        with np.errstate(over="ignore"):
+            force = data[:, 1:4] * (bw / 100.0)
     else:
         force = data[:, 1:4]
     src = header.get("source", "").strip()

@@ -299,7 +299,10 @@ class HipModel:
 
 # ---------------------------------------------------------------------- loading
 def _check_vec3(field: str, v) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        a = np.full(1, np.nan)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ConfigError(field, f"expected 3 finite numbers, got {v!r}",
                           "give a grid-frame vector like [0, 0, -9.81]")
@@ -310,7 +313,10 @@ def _finish(model: mujoco.MjModel, head_mass_kg, gravity_grid) -> HipModel:
     if gravity_grid is not None:
         model.opt.gravity[:] = _check_vec3("gravity_grid", gravity_grid)
     if head_mass_kg is not None:
-        m_new = float(head_mass_kg)
+        try:
+            m_new = float("nan") if isinstance(head_mass_kg, (bool, np.bool_, str)) else float(head_mass_kg)
+        except (TypeError, ValueError, OverflowError):
+            m_new = float("nan")
         if not (np.isfinite(m_new) and m_new > 0.0):
             raise ConfigError("head_mass_kg", f"must be a positive mass in kg, got {head_mass_kg!r}",
                               "about 0.1 for a 28 mm CoCr head, 0.05 for alumina")
@@ -353,6 +359,9 @@ def load_model(path: str | Path | None = None, head_mass_kg: float | None = None
 def load_model_from_string(xml: str, head_mass_kg: float | None = None,
                            gravity_grid=None) -> HipModel:
     """As :func:`load_model`, from an MJCF string (assets must be inline)."""
+    if not isinstance(xml, str):
+        raise ConfigError("xml", f"must be an MJCF document as a string, got {type(xml).__name__}",
+                          "pass the XML text, or use load_model(path) for a file")
     try:
         model = mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:

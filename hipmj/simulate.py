@@ -417,8 +417,9 @@ def build(cfg: RunConfig, model_path=None, loading=None):
     `loading`: anything with load(t), omega(t), quaternion(t), to_grid(v) and period_s
     (default: the config's gait cycle)."""
     loading = Loading(cfg) if loading is None else loading
-    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model,
-                        cfg.film.squeeze)
+    from dataclasses import replace as _replace
+    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, _replace(cfg.solver, tol=cfg.integrator.film_tol),
+                        cfg.film.velocity_model, cfg.film.squeeze)
     g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
     hip = load_model(model_path, head_mass_kg=cfg.dynamics.head_mass_kg, gravity_grid=g_grid)
     dyn = DYNAMICS[cfg.dynamics.mode](cfg, loading, solver, hip)
@@ -435,7 +436,9 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
             e0, v0 = loading.to_grid(e0), loading.to_grid(v0)
         return e0, v0
     W = loading.load(t0) + hip.head_mass() * np.array(hip.gravity)
-    eq = steady_equilibrium(solver, W, loading.omega(t0))
+    # the steady solve differentiates the film force: it uses the tight single-solve tolerance
+    steady = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, False)
+    eq = steady_equilibrium(steady, W, loading.omega(t0))
     return eq.e_m, np.zeros(3)
 
 

@@ -644,18 +644,35 @@ def run_validation(quick: bool = False, compare_dir=None, folder: Path | None = 
         md.append(f"- D = {v['D']}: hipmj {v['ours']:.4g} vs paper {v['paper']:.4g} ({100 * v['rel_diff_paper']:+.0f} %)"
                   + (f", Jin & Dowson {v['jin_dowson']:.4g}" if v["jin_dowson"] else "")
                   + f": {'reproduces' if v['reproduces'] else 'does NOT reproduce'}.")
-    md += ["", "Reading: the first row (D = 0.0083) reproduces the paper and Jin & Dowson; the "
-           "other rows do not, in any set-up variant or cavitation model tried, and the variants agree with "
-           "each other to a few per cent (the cup is a hemisphere, symmetric about its apex axis, so the "
-           "rotation axis within the rim plane and its sign cannot matter physically; the spin about "
-           "the apex of the footnote set-up changes hmin little). hipmj's values follow the rigid "
-           "sphere-on-plane asymptote (section 2) and grow smoothly with D; the published column "
-           "(0.0021, 0.0056, 0.0073, 0.0143) grows much more slowly than D^2 between the last rows "
-           "(exponent ~1.1 from D = 0.0198 to 0.0375), which no rigid isoviscous film with a fixed "
-           "clearance does at hmin << c. The published 'Kapitza' column (0.001, 0.0054, 0.0070, 0.0213) "
-           "is not 35 D^2 (0.0024, 0.0035, 0.0137, 0.049) either and is not even a power law, so "
-           "the table's columns are not a reliable reference beyond the first row; hipmj does not "
-           "try to match them.", ""]
+    def spread(keys):
+        out = 0.0
+        for D in TABLE1_D:
+            vals = [val(k, D) for k in keys]
+            ref = val(("z", "reynolds", nvar), D)
+            if ref and all(v is not None for v in vals):
+                out = max(out, max(abs(v - ref) / ref for v in vals))
+        return out
+    sp_sym = spread([("z-reversed", "reynolds", nvar), ("rim-axis", "reynolds", nvar)])
+    sp_fn = spread([("footnote-x", "reynolds", nvar)])
+    sp_hs = spread([("z", "half-sommerfeld", nvar)])
+    n_ok = sum(1 for v in verdict if v.get("reproduces"))
+    _h3, _h4 = val(("z", "reynolds", nmain), 0.0198), val(("z", "reynolds", nmain), 0.0375)
+    _exp34 = math.log(_h4 / _h3) / math.log(0.0375 / 0.0198) if (_h3 and _h4) else None
+    res["table1"]["variant_spread"] = {"symmetric_variants": sp_sym, "footnote_x": sp_fn, "half_sommerfeld": sp_hs}
+    md += ["", f"Reading: {n_ok} of 4 rows reproduce the paper (the first, D = 0.0083, also matches Jin & Dowson). "
+           f"The rotation axis within the rim plane and its sign change hmin/c by at most {100 * sp_sym:.2g} % "
+           "(the cup is a hemisphere, symmetric about its apex axis, so physically they cannot matter; the "
+           "difference is the grid's anisotropy); the literal footnote set-up (an extra spin about the apex) "
+           f"changes it by up to {100 * sp_fn:.2g} %, half-Sommerfeld instead of Reynolds cavitation by up to "
+           f"{100 * sp_hs:.2g} % (lower films); grid refinement changes it by a few per cent at most (table). None of "
+           "these comes near the published rows 2-4. hipmj's values follow the rigid sphere-on-plane "
+           "asymptote (section 2) and grow smoothly with D; the published column (0.0021, 0.0056, 0.0073, "
+           "0.0143) grows much more slowly than D^2 between the last rows (exponent "
+           f"{math.log(0.0143 / 0.0073) / math.log(0.0375 / 0.0198):.2f} from D = 0.0198 to 0.0375, against "
+           f"{_fmt(_exp34, 3)} for hipmj), which a rigid isoviscous film with a fixed clearance does not do at hmin << c. "
+           "The published 'Kapitza' column (0.001, 0.0054, 0.0070, 0.0213) is neither 35 D^2 "
+           "(0.0024, 0.0035, 0.0137, 0.049) nor any power law, so the table's columns are not a reliable "
+           "reference beyond the first row; hipmj does not try to match them.", ""]
 
     # ---- 2. asymptote
     pts = [p for p in sweeps[("z", "reynolds", nmain)] if p.hmin_over_c is not None]
