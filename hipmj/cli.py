@@ -113,9 +113,13 @@ def cmd_run(args) -> int:
     extra += [f"run.cycles={args.cycles}"] if args.cycles else []
     extra += [f"dynamics.mode={json.dumps(args.dynamics)}"] if args.dynamics else []
     extra += [f"initial.mode={json.dumps(args.initial_state)}"] if args.initial_state else []
-    cfg = _load(args, extra)
-    out = args.out or f"results/run-{cfg.film.velocity_model}"
-    s = run_to_folder(cfg, out, force=args.force, progress=not args.no_progress, t_end_s=args.until)
+    if args.resume:
+        s = run_to_folder(None, args.resume, progress=not args.no_progress, resume=True)
+        out = args.resume
+    else:
+        cfg = _load(args, extra)
+        out = args.out or f"results/run-{cfg.film.velocity_model}"
+        s = run_to_folder(cfg, out, force=args.force, progress=not args.no_progress, t_end_s=args.until)
     print(f"{s['status']}: {s['message']}\nresults in {out}/ (series.csv, summary.json, run.rrd, *.png)")
     return 0 if s["status"] == "completed" else 3
 
@@ -177,6 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-progress", action="store_true")
         if name == "compare":
             p.add_argument("--serial", action="store_true", help="run the models one after the other")
+        else:
+            p.add_argument("--resume", default=None, metavar="DIR",
+                           help="continue an interrupted run from its results folder's checkpoint")
         p.set_defaults(func=fn)
     p = sub.add_parser("validate", help="the validation report: Table 1, asymptote, velocity figures, mesh study")
     p.add_argument("--out", default="results/validation", help="results folder")

@@ -368,7 +368,8 @@ class RunConfig:
                               "set film.squeeze = true, or dynamics.mode = 'inertial'")
         if self.initial.mode == "given":
             e = math.sqrt(sum(x * x for x in self.initial.e_um)) * 1e-6
-            if e >= self.geometry.c_m:
+            # relative margin: |e0| = c given in um must not slip through by rounding
+            if not e < self.geometry.c_m * (1.0 - 1e-12):
                 raise ConfigError("initial.e_um", f"|e0| = {e * 1e6:.4g} um is not inside the clearance "
                                   f"c = {self.geometry.c_m * 1e6:.4g} um", "give |e0| < c")
 

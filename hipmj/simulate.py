@@ -181,6 +181,22 @@ class DynamicsBase:
     def h_cap(self, t, y) -> float:
         return math.inf
 
+    # ---------------------------------------------------------------- checkpoints
+    def checkpoint_state(self) -> dict:
+        """Everything a resumed run needs to repeat this one bit for bit: warm starts,
+        the solver workspace, counters, MuJoCo state."""
+        return dict(bank=self._bank.copy(), bank_ok=self._bank_ok.copy(), film_solves=self.film_solves,
+                    p_work=self.solver.p.copy(), has_solution=self.solver.has_solution,
+                    mj_state=self.hip.get_state())
+
+    def restore_state(self, d: dict):
+        self._bank[:] = d["bank"]
+        self._bank_ok[:] = d["bank_ok"]
+        self.film_solves = int(d["film_solves"])
+        self.solver.p[:] = d["p_work"]
+        self.solver.has_solution = bool(d["has_solution"])
+        self.hip.set_state(d["mj_state"])
+
 
 class InertialDynamics(DynamicsBase):
     """The paper's M q'' = F (Eqs. 26-28) with accelerations from MuJoCo."""
@@ -256,6 +272,15 @@ class InertialDynamics(DynamicsBase):
 
     def initial_state(self, e0, v0):
         return np.concatenate([e0, v0])
+
+    def checkpoint_state(self):
+        d = super().checkpoint_state()
+        d["k_est"] = self._k_est
+        return d
+
+    def restore_state(self, d):
+        super().restore_state(d)
+        self._k_est = float(d["k_est"])
 
     def context(self):
         return installed_control_callback(self.control_callback)
@@ -387,6 +412,21 @@ class MasslessDynamics(DynamicsBase):
     def initial_state(self, e0, v0):
         return np.array(e0, float)
 
+    def checkpoint_state(self):
+        d = super().checkpoint_state()
+        d.update(J=np.zeros((0, 0)) if self._J is None else self._J.copy(), hist_t=np.array(self._hist_t),
+                 hist_v=self._hist_v.copy(), newton_iterations=self.newton_iterations,
+                 jacobian_refreshes=self.jacobian_refreshes)
+        return d
+
+    def restore_state(self, d):
+        super().restore_state(d)
+        self._J = None if d["J"].size == 0 else np.array(d["J"])
+        self._hist_t = [float(x) for x in d["hist_t"]]
+        self._hist_v[:] = d["hist_v"]
+        self.newton_iterations = int(d["newton_iterations"])
+        self.jacobian_refreshes = int(d["jacobian_refreshes"])
+
     def context(self):
         import contextlib
         return contextlib.nullcontext()
@@ -443,21 +483,23 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
 
 
 def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_size: int = 100,
-             model_path=None, t_end_s: float | None = None, stop_flag=None, loading=None) -> RunOutcome:
+             model_path=None, t_end_s: float | None = None, stop_flag=None, loading=None,
+             on_checkpoint=None, resume: dict | None = None) -> RunOutcome:
     """Run the coupled simulation of `cfg`.
 
     on_block(records): called with each block of accepted records (RECORD_DTYPE) as soon
     as it is complete, and with the remainder at the end, also when the run stops early.
     on_field(t, pressure_Pa): called every output.field_interval_s of simulated time.
-    progress(t, info): called after every accepted step. stop_flag(): True to stop cleanly.
+    progress(t, info): called after every accepted step. stop_flag(): True to stop cleanly
+    after the current step. on_checkpoint(state): called after every block and when the
+    run is stopped, with a dict of arrays from which `resume=state` continues the run so
+    that its results equal those of an uninterrupted run exactly.
     """
     wall0 = time.perf_counter()
     loading, solver, hip, dyn = build(cfg, model_path, loading)
     t0 = cfg.run.t_start_s
     t_end = t_end_s if t_end_s is not None else (
         t0 + (cfg.run.duration_s if cfg.run.duration_s > 0 else cfg.run.cycles * loading.period_s))
-    e0, v0 = initial_state(cfg, loading, solver, hip, t0)
-    y0 = dyn.initial_state(e0, v0)
     it = cfg.integrator
     control = StepControl(atol=dyn.atol(), rtol=it.rtol, h_initial=it.h_initial_s, h_min=it.h_min_s,
                           h_max=it.h_max_s, rule=it.rule, h_cap_fn=dyn.h_cap)
@@ -465,12 +507,30 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
     buf = np.zeros(block_size, RECORD_DTYPE)
     all_blocks = []
     nbuf = 0
-    steps = 0
-    next_field = t0
     status, message = "completed", "reached the end time"
-    t = t0
-    y = y0.copy()
-    solves_before = 0
+    if resume is None:
+        e0, v0 = initial_state(cfg, loading, solver, hip, t0)
+        y = dyn.initial_state(e0, v0)
+        t, steps, next_field, n_written = t0, 0, t0, 0
+    else:
+        t, y = float(resume["t"]), np.array(resume["y"], float)
+        steps, next_field, n_written = int(resume["steps"]), float(resume["next_field"]), int(resume["n_records"])
+        integ.h, integ._err_prev = float(resume["h"]), float(resume["err_prev"])
+        integ.n_accepted, integ.n_rejected, integ.n_rhs = (int(resume[k]) for k in ("n_accepted", "n_rejected", "n_rhs"))
+        dyn.restore_state(resume)
+        if "t_end" in resume and float(resume["t_end"]) != t_end:
+            raise HipmjError(f"the checkpoint was made for a run to t = {float(resume['t_end'])} s, not {t_end} s; "
+                             "resume with the same end time")
+    solves_before = dyn.film_solves
+
+    def checkpoint():
+        if on_checkpoint is None:
+            return
+        d = dyn.checkpoint_state()
+        d.update(t=t, y=y.copy(), steps=steps, next_field=next_field, n_records=n_written, h=integ.h,
+                 err_prev=integ._err_prev, n_accepted=integ.n_accepted, n_rejected=integ.n_rejected,
+                 n_rhs=integ.n_rhs, t_end=t_end)
+        on_checkpoint(d)
 
     def push(rec: StageRecord, h, solves, cycles):
         nonlocal nbuf
@@ -487,17 +547,16 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
         b["solver_cycles"] = cycles
         b["film_solves"] = solves
         nbuf += 1
-        if nbuf == block_size:
-            flush()
 
     def flush():
-        nonlocal nbuf
+        nonlocal nbuf, n_written
         if nbuf:
             block = buf[:nbuf].copy()
             all_blocks.append(block)
+            nbuf = 0
             if on_block is not None:
                 on_block(block)
-            nbuf = 0
+            n_written += len(block)
 
     with dyn.context():
         try:
@@ -515,8 +574,13 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
                     progress(t, dict(steps=steps, rejected=integ.n_rejected, solves=dyn.film_solves,
                                      hmin=rec.hmin, h=step.h_used))
                 if stop_flag is not None and stop_flag():
-                    status, message = "interrupted", f"stopped by the user at t = {t:.6f} s"
+                    status, message = "interrupted", f"stopped at t = {t:.6f} s (resume with --resume)"
+                    flush()
+                    checkpoint()
                     break
+                if nbuf == block_size:
+                    flush()
+                    checkpoint()
             else:
                 # the record of the final state
                 dyn.rhs(t, y, 0)
@@ -536,9 +600,16 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
         except SolverError as ex:
             status, message = "solver-failed", f"at t = {t:.6f} s: {ex}"
         except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted at t = {t:.6f} s"
+            # not at a step boundary: what was written stays, the last checkpoint resumes
+            status, message = "interrupted", f"interrupted at t = {t:.6f} s (resume from the last checkpoint)"
+        except HipmjError as ex:
+            status, message = "output-failed", f"at t = {t:.6f} s: {ex}"
+            on_block = None
         finally:
-            flush()
+            try:
+                flush()
+            except HipmjError as ex:
+                status, message = "output-failed", f"at t = {t:.6f} s: {ex}"
     records = np.concatenate(all_blocks) if all_blocks else np.zeros(0, RECORD_DTYPE)
     extra = {}
     if isinstance(dyn, MasslessDynamics):

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import multiprocessing as mp
 import os
 import sys
@@ -64,16 +65,87 @@ class _Progress:
             self.bar.close()
 
 
-def run_to_folder(cfg: RunConfig, out_dir, force: bool = False, progress: bool = True, label: str = "",
-                  position: int = 0, t_end_s: float | None = None) -> dict:
-    """Run `cfg` and write its results folder; returns the summary dict."""
+CHECKPOINT = "checkpoint.npz"
+
+
+def save_checkpoint(out: Path, state: dict):
+    """Atomic: write to a temporary file in the folder, fsync, rename."""
+    tmp = out / (CHECKPOINT + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **{k: np.asarray(v) for k, v in state.items()})
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, out / CHECKPOINT)
+
+
+def load_checkpoint(out: Path) -> dict:
+    p = Path(out) / CHECKPOINT
+    if not p.is_file():
+        raise HipmjError(f"no checkpoint in {out}: nothing to resume (the run finished, or never wrote a block)")
+    with np.load(p) as z:
+        return {k: z[k] for k in z.files}
+
+
+class StopOnSignal:
+    """SIGINT/SIGTERM set a flag; the run stops after the current step, writes what it
+    has and a checkpoint. A second SIGINT interrupts at once."""
+
+    def __init__(self):
+        self.stop = False
+        self._old = {}
+
+    def __enter__(self):
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        import signal
+        if self.stop and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.stop = True
+
+    def __exit__(self, *exc):
+        import signal
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
+
+    def __call__(self):
+        return self.stop
+
+
+def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress: bool = True, label: str = "",
+                  position: int = 0, t_end_s: float | None = None, resume: bool = False) -> dict:
+    """Run `cfg` and write its results folder; returns the summary dict. With `resume`, the
+    folder's own config.toml and checkpoint continue an interrupted run (cfg ignored)."""
+    from ..config import load_config
     from ..simulate import Loading, simulate
     from .summary import phase_table
-    out = prepare_results_dir(out_dir, force=force)
-    write_text_atomic(out / "config.toml", cfg.to_toml())
-    versions = environment_versions()
-    versions["config_sha256_16"] = config_hash(cfg)
-    write_json_atomic(out / "versions.json", versions)
+    out = Path(out_dir)
+    state = None
+    if resume:
+        if not (out / "config.toml").is_file():
+            raise HipmjError(f"{out} is not a hipmj results folder (no config.toml): nothing to resume")
+        cfg = load_config(str(out / "config.toml"))
+        state = load_checkpoint(out)
+        versions = json.loads((out / "versions.json").read_text())
+        if versions.get("config_sha256_16") != config_hash(cfg):
+            raise HipmjError(f"{out}/config.toml was changed after the run started; cannot resume")
+        t_end_s = float(state["t_end"])
+        part = 2   # the Rerun recording of a resumed stretch goes to its own file
+        while (out / f"run.part{part}.rrd").exists():
+            part += 1
+        rrd_name = f"run.part{part}.rrd"
+    else:
+        out = prepare_results_dir(out_dir, force=force)
+        write_text_atomic(out / "config.toml", cfg.to_toml())
+        versions = environment_versions()
+        versions["config_sha256_16"] = config_hash(cfg)
+        write_json_atomic(out / "versions.json", versions)
+        rrd_name = "run.rrd"
     period = Loading(cfg).period_s
     t0 = cfg.run.t_start_s
     t1 = t_end_s if t_end_s is not None else (
@@ -82,14 +154,18 @@ def run_to_folder(cfg: RunConfig, out_dir, force: bool = False, progress: bool =
     if cfg.output.rerun:
         from .rerun_log import RerunLogger
         g = cfg.grid
-        logger = RerunLogger(out / "run.rrd", cfg.geometry.Rc_m, np.deg2rad(g.beta_deg), g.n_theta + 1,
+        logger = RerunLogger(out / rrd_name, cfg.geometry.Rc_m, np.deg2rad(g.beta_deg), g.n_theta + 1,
                              g.n_phi + 1, recording_name=label or cfg.film.velocity_model)
-    bar = _Progress(t0, t1, period, label or cfg.film.velocity_model, progress, position)
-    writer = SeriesWriter(out / "series.csv")
+    bar = _Progress(float(state["t"]) if state is not None else t0, t1, period,
+                    label or cfg.film.velocity_model, progress, position)
+    writer = SeriesWriter(out / "series.csv", resume_rows=int(state["n_records"]) if state is not None else None)
+    write_json_atomic(out / "summary.json", dict(status="running", velocity_model=cfg.film.velocity_model))
     try:
-        outcome = simulate(cfg, on_block=writer.append,
-                           on_field=(lambda t, p: logger.log_field(t, p)) if logger else None,
-                           progress=bar, t_end_s=t_end_s)
+        with StopOnSignal() as stop:
+            outcome = simulate(cfg, on_block=writer.append,
+                               on_field=(lambda t, p: logger.log_field(t, p)) if logger else None,
+                               progress=bar, t_end_s=t1, stop_flag=stop,
+                               on_checkpoint=lambda d: save_checkpoint(out, d), resume=state)
     finally:
         writer.close()
         bar.close()
@@ -99,6 +175,8 @@ def run_to_folder(cfg: RunConfig, out_dir, force: bool = False, progress: bool =
             logger.log_scalars_batch(series["time_s"], {
                 "hmin_um": series["hmin_um"], "pmax_MPa": series["pmax_MPa"], "friction_N": series["friction_N"]})
         logger.close()
+    if outcome.status == "completed" and (out / CHECKPOINT).exists():
+        (out / CHECKPOINT).unlink()
     n_cycles_done = int(np.floor((outcome.t_end_s - t0) / period + 1e-9))
     report_cycle = max(n_cycles_done - 1, 0)
     summary = dict(
@@ -107,7 +185,8 @@ def run_to_folder(cfg: RunConfig, out_dir, force: bool = False, progress: bool =
         t_start_s=t0, t_end_s=outcome.t_end_s, t_target_s=outcome.t_target_s, period_s=period,
         steps=outcome.steps, rejected_steps=outcome.rejected, film_solves=outcome.film_solves,
         wall_s=outcome.wall_s, film_solves_per_simulated_s=outcome.film_solves / max(outcome.t_end_s - t0, 1e-12),
-        e_final_um=(outcome.e_final_m * 1e6).tolist(), report_cycle_index=report_cycle, **outcome.extra)
+        e_final_um=(outcome.e_final_m * 1e6).tolist(), report_cycle_index=report_cycle,
+        resumable=(out / CHECKPOINT).exists() and outcome.status == "interrupted", **outcome.extra)
     if len(series["time_s"]) > 1:
         tab = phase_table(series, period, report_cycle + int(round(t0 / period)))
         summary["phases"] = tab

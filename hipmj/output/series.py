@@ -110,10 +110,26 @@ class SeriesWriter:
     Each ``append`` writes, flushes and (by default) fsyncs the block.
     """
 
-    def __init__(self, path, fsync: bool = True):
+    def __init__(self, path, fsync: bool = True, resume_rows: int | None = None):
+        """resume_rows: continue an existing file, keeping its header and first
+        `resume_rows` data rows (those a checkpoint covers) and dropping the rest."""
         self.path = Path(path)
         self.fsync = fsync
         self.rows_written = 0
+        if resume_rows is not None:
+            try:
+                lines = self.path.read_text(encoding="utf-8").splitlines()
+            except OSError as exc:
+                raise HipmjError(f"cannot resume the time-series file {self.path}: {exc}") from exc
+            head = [ln for ln in lines[:2]]
+            data = [ln for ln in lines[2:] if ln and not ln.startswith("#")]
+            if len(head) < 2 or len(data) < resume_rows:
+                raise HipmjError(f"{self.path} holds {len(data)} rows, the checkpoint needs {resume_rows}: "
+                                 "the results folder is damaged; start the run again")
+            write_text_atomic(self.path, "\n".join(head + data[:resume_rows]) + "\n")
+            self._f = open(self.path, "a", encoding="utf-8", newline="\n")
+            self.rows_written = resume_rows
+            return
         try:
             self._f = open(self.path, "w", encoding="utf-8", newline="\n")
         except OSError as exc:
@@ -144,8 +160,12 @@ class SeriesWriter:
             )
         lines = [",".join(_fmt(x) for x in record_to_row(rec)) for rec in block]
         if lines:
-            self._f.write("\n".join(lines) + "\n")
-            self._sync()
+            try:
+                self._f.write("\n".join(lines) + "\n")
+                self._sync()
+            except OSError as exc:
+                raise HipmjError(f"cannot write the time series to {self.path}: {exc} "
+                                 "(disk full or not writable?)") from exc
         self.rows_written += len(lines)
         return len(lines)
 

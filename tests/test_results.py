@@ -1,0 +1,98 @@
+"""Results folders: interruption and resume, the time series' units, the Rerun recording."""
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hipmj.config import load_config
+from hipmj.output.results import run_to_folder
+from hipmj.output.series import read_series
+from hipmj.simulate import simulate
+
+ARGS = ["--until", "1.0", "--set", "grid.n_theta=32", "--set", "grid.n_phi=32", "--no-progress"]
+
+
+def _hipmj(*args):
+    return [sys.executable, "-m", "hipmj.cli", *args]
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "run"
+    subprocess.run(_hipmj("run", *ARGS, "--out", str(out)), check=True, capture_output=True)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_interrupted_run_resumes_to_identical_results(reference_run, tmp_path, sig):
+    """Kill a real run at a random point after its first checkpoint; `hipmj run --resume`
+    must give exactly the uninterrupted run's time series (bit for bit)."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_hipmj("run", *ARGS, "--out", str(out)), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    t0 = time.time()
+    while not (out / "checkpoint.npz").exists() and proc.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.02)
+    delay = random.uniform(0.0, 1.5)
+    time.sleep(delay)
+    killed = proc.poll() is None
+    if killed:
+        proc.send_signal(sig)
+    proc.wait(timeout=120)
+    if killed and sig == signal.SIGTERM:
+        s = json.loads((out / "summary.json").read_text())
+        assert s["status"] == "interrupted", s
+        assert s["resumable"]
+    if killed:
+        r = subprocess.run(_hipmj("run", "--resume", str(out), "--no-progress"), capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+    ref = (reference_run / "series.csv").read_bytes()
+    got = (out / "series.csv").read_bytes()
+    assert got == ref, f"resumed series differs (signal {sig}, delay {delay:.2f} s after the first checkpoint)"
+    assert not (out / "checkpoint.npz").exists()
+
+
+def test_series_columns_carry_units_and_match_the_run(tmp_path):
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32"))
+    s = run_to_folder(cfg, tmp_path / "r", progress=False, t_end_s=0.02)
+    assert s["status"] == "completed"
+    series = read_series(tmp_path / "r" / "series.csv")
+    direct = simulate(cfg, t_end_s=0.02).records
+    # units in the column names: um, MPa, N, m/s
+    np.testing.assert_allclose(series["e_x_um"], direct["e_m"][:, 0] * 1e6, rtol=1e-14)
+    np.testing.assert_allclose(series["hmin_um"], direct["hmin_m"] * 1e6, rtol=1e-14)
+    np.testing.assert_allclose(series["pmax_MPa"], direct["pmax_Pa"] / 1e6, rtol=1e-14)
+    np.testing.assert_array_equal(series["friction_N"], np.linalg.norm(direct["friction_N"], axis=1))
+    np.testing.assert_array_equal(series["load_z_N"], direct["load_N"][:, 2])
+    # physical magnitudes: micrometre films, MPa pressures
+    assert 0.01 < series["hmin_um"].min() < 30.0
+    assert 0.1 < series["pmax_MPa"].max() < 1e4
+    # refuses to mix two runs
+    from hipmj.errors import HipmjError
+    with pytest.raises(HipmjError, match="--force"):
+        run_to_folder(cfg, tmp_path / "r", progress=False, t_end_s=0.02)
+
+
+def test_rerun_recording_holds_the_logged_entities(tmp_path):
+    from rerun.chunk import RrdReader
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "output.field_interval_s=0.005"))
+    run_to_folder(cfg, tmp_path / "r", progress=False, t_end_s=0.02)
+    chunks = RrdReader(str(tmp_path / "r" / "run.rrd")).stream().to_chunks()
+    rows = {}
+    for ch in chunks:
+        rows[str(ch.entity_path)] = rows.get(str(ch.entity_path), 0) + ch.num_rows
+    names = {k.lstrip("/") for k in rows}
+    for ent in ("cup/surface", "film/pressure_MPa", "series/hmin_um", "series/pmax_MPa", "series/friction_N"):
+        assert ent in names, (ent, sorted(names))
+    n = len(read_series(tmp_path / "r" / "series.csv")["time_s"])
+    assert rows[[k for k in rows if k.lstrip("/") == "series/hmin_um"][0]] == n
+    # a field every 5 ms over 20 ms: t = 0, 5, 10, 15 (and 20) ms
+    assert 4 <= rows[[k for k in rows if k.lstrip("/") == "film/pressure_MPa"][0]] <= 5
