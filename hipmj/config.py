@@ -226,7 +226,11 @@ class Integrator:
     rupture. balance_rtol: massless force balance, relative to the applied load.
     film_tol: the film solver's residual tolerance inside a run (replaces solver.tol there;
     measured force error of a warm solve ~2e-8 relative at the default 1e-6; 1e-5 is too
-    loose: Newton then stalls at ~2e-5 of the load, above balance_rtol)."""
+    loose: Newton then stalls at ~2e-5 of the load, above balance_rtol).
+    warm_start: each stage's film solve starts from that stage's last pressure field
+    (false: a cold full-multigrid solve at every stage, the naive reference).
+    reuse_jacobian: massless mode keeps dF/d(de/dt) between stages with Broyden updates
+    (false: a fresh finite-difference Jacobian at every stage)."""
     atol_position_m: float = 1e-9
     atol_velocity_mps: float = 1e-4
     rtol: float = 0.0
@@ -238,6 +242,8 @@ class Integrator:
     rupture_hmin_m: float = 1e-9
     balance_rtol: float = 1e-5
     film_tol: float = 1e-6
+    warm_start: bool = True
+    reuse_jacobian: bool = True
 
     def __post_init__(self):
         for name in ("atol_position_m", "atol_velocity_mps", "h_initial_s", "h_min_s", "h_max_s",

@@ -121,6 +121,8 @@ class FilmSolver:
         self._up_node2 = self.up_node.reshape(g.shape)
         self.has_solution = False
         self.last_status = None
+        self.total_solves = 0   # counters for benchmarks
+        self.total_cycles = 0
 
     # ------------------------------------------------------------------ warm starts
     @property
@@ -138,9 +140,10 @@ class FilmSolver:
         self.has_solution = True
 
     # ------------------------------------------------------------------ solve
-    def solve(self, state: FilmState, warm: bool = True) -> FilmResult:
+    def solve(self, state: FilmState, warm: bool = True, tol: float | None = None) -> FilmResult:
         """Solve the film for `state`; warm-start from the pressure in the workspace when
-        `warm` and a previous solution exists, otherwise full multigrid from zero."""
+        `warm` and a previous solution exists, otherwise full multigrid from zero. `tol`
+        overrides options.tol for this solve."""
         t0 = time.perf_counter()
         geo, g, opt = self.geometry, self.grid, self.options
         Rc, c, mu = geo.Rc_m, geo.c_m, self.fluid.mu_Pas
@@ -180,15 +183,17 @@ class FilmSolver:
         status, cycles, rel, work = K.mg_solve(
             g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
             self.aS, self.r, self.pold, opt.cavitation, opt.smoother == "line", opt.pre_sweeps,
-            opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol,
+            opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol if tol is None else tol,
             opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], s[2], s[3], s[4], self._act,
             s[5], s[6])
         self.last_status = (status, cycles, rel)
+        self.total_solves += 1
+        self.total_cycles += cycles
         if status != 0:
             self.has_solution = False
             what = "did not converge" if status == 1 else "diverged"
             raise SolverError(f"film solver {what}: relative residual {rel:.3e} after {cycles} cycles "
-                              f"(tol {opt.tol:.1e}) at e = {e * 1e6} um, v = {v} m/s, omega = {w} rad/s",
+                              f"(tol {opt.tol if tol is None else tol:.1e}) at e = {e * 1e6} um, v = {v} m/s, omega = {w} rad/s",
                               cycles=cycles, residual=rel)
         self.has_solution = True
         # surface velocity at the finest nodes, for the shear stress

@@ -151,17 +151,21 @@ class DynamicsBase:
         self.film_solves = 0
         self.last_failure: Exception | None = None
         self.last_film: FilmResult | None = None
+        self.tight = False        # film solves at solver.tol instead of integrator.film_tol
+        self.tightened = 0
 
     def film(self, t, e, v, omega, stage) -> FilmResult:
         s = self.solver
+        warm = self.cfg.integrator.warm_start
         slot = stage if self._bank_ok[stage] else 0
-        if self._bank_ok[slot]:
+        if warm and self._bank_ok[slot]:
             s.load_warm(self._bank[slot])
+        tol = self.cfg.solver.tol if self.tight else None
         try:
-            r = s.solve(FilmState(e, v, omega), warm=True)
+            r = s.solve(FilmState(e, v, omega), warm=warm, tol=tol)
         except SolverError:
             self.film_solves += 1
-            r = s.solve(FilmState(e, v, omega), warm=False)  # one cold retry (full multigrid)
+            r = s.solve(FilmState(e, v, omega), warm=False, tol=tol)  # one cold retry (full multigrid)
         self.film_solves += 1
         s.store_warm(self._bank[stage])
         self._bank_ok[stage] = True
@@ -327,7 +331,20 @@ class MasslessDynamics(DynamicsBase):
         return J
 
     def balance(self, t, e, stage):
-        """Head velocity (m/s) balancing the forces at (t, e); returns (v, film)."""
+        """Head velocity (m/s) balancing the forces at (t, e); returns (v, film, load).
+        If Newton stalls above the tolerance (the film's own error at integrator.film_tol
+        is then comparable to it), the balance is redone with solver.tol."""
+        try:
+            return self._balance(t, e, stage)
+        except SolverError:
+            self.tight = True
+            self.tightened += 1
+            try:
+                return self._balance(t, e, stage)
+            finally:
+                self.tight = False
+
+    def _balance(self, t, e, stage):
         omega = self.loading.omega(t)
         load = self.loading.load(t)
         f_ext = load + self.m * self.g_grid
@@ -339,11 +356,21 @@ class MasslessDynamics(DynamicsBase):
         else:
             v = h[1].copy()
         R, r = self._force(t, e, v, omega, stage, f_ext)
+        if not self.cfg.integrator.reuse_jacobian:
+            self._J = None
         refreshed = False
+        stalled = 0
+        best = math.inf
         for it in range(40):
             rn = float(np.linalg.norm(R))
             if rn <= tol:
                 break
+            if rn > 0.5 * best:
+                stalled += 1
+                if stalled >= 3:
+                    raise SolverError(f"massless force balance stalls at t = {t:.6f} s "
+                                      f"(residual {rn:.3e} N, tolerance {tol:.3e} N)")
+            best = min(best, rn)
             if self._J is None:
                 self._jacobian(t, e, v, omega, stage, f_ext, R)
                 refreshed = True
@@ -613,6 +640,7 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
     records = np.concatenate(all_blocks) if all_blocks else np.zeros(0, RECORD_DTYPE)
     extra = {}
     if isinstance(dyn, MasslessDynamics):
-        extra = dict(newton_iterations=dyn.newton_iterations, jacobian_refreshes=dyn.jacobian_refreshes)
+        extra = dict(newton_iterations=dyn.newton_iterations, jacobian_refreshes=dyn.jacobian_refreshes,
+                     balances_tightened=dyn.tightened)
     return RunOutcome(status, message, t0, float(t), float(t_end), steps, integ.n_rejected,
                       dyn.film_solves, time.perf_counter() - wall0, np.array(y[:3]), records, extra)
