@@ -78,6 +78,13 @@ class Geometry:
     def __post_init__(self):
         _positive("geometry.Rc_m", self.Rc_m, "the cup radius in metres, e.g. 0.014")
         _positive("geometry.c_m", self.c_m, "the radial clearance in metres, e.g. 30e-6")
+        if self.Rc_m > 1.0:
+            raise ConfigError("geometry.Rc_m", f"cup radius {self.Rc_m} m is over 1 m",
+                              "give the radius in metres, e.g. 0.014 for a 28 mm bearing")
+        if self.c_m < 1e-9:
+            raise ConfigError("geometry.c_m", f"clearance {self.c_m} m is below 1 nm, under the "
+                              "surface roughness and the film solver's floating-point range",
+                              "give the radial clearance in metres, e.g. 30e-6")
         if self.c_m >= 0.1 * self.Rc_m:
             raise ConfigError("geometry.c_m", f"clearance {self.c_m} m is not small against Rc = {self.Rc_m} m",
                               "the thin-film Reynolds equation needs c << Rc (typically c/Rc ~ 1e-3)")
@@ -89,7 +96,10 @@ class Fluid:
     mu_Pas: float = 0.5
 
     def __post_init__(self):
-        _positive("fluid.mu_Pas", self.mu_Pas, "dynamic viscosity in Pa s, e.g. 0.5 (the paper) or 0.001-0.01 (synovial fluid)")
+        fix = "dynamic viscosity in Pa s, e.g. 0.5 (the paper) or 0.001-0.01 (synovial fluid)"
+        _positive("fluid.mu_Pas", self.mu_Pas, fix)
+        if not 1e-6 <= self.mu_Pas <= 1e6:
+            raise ConfigError("fluid.mu_Pas", f"viscosity {self.mu_Pas} Pa s is outside [1e-6, 1e6] Pa s", fix)
 
 
 @dataclass(frozen=True)

@@ -73,6 +73,10 @@ BLEND_FRACTION = 0.10
 #: Magnitudes above which a warning is issued (probably wrong units).
 ABSURD_FORCE_N = 10e3
 ABSURD_RATE_RAD_S = 10.0
+#: Cycle periods outside this range (s) are rejected: wrong time unit, and the periodic
+#: spline of a far shorter cycle overflows.
+MIN_PERIOD_S = 1e-4
+MAX_PERIOD_S = 1e5
 
 
 # --------------------------------------------------------------------------- data class
@@ -283,6 +287,11 @@ def _finish(path: Path, t, force_N, angles_rad, *, allow_aperiodic: bool, source
             f"{path}: column {columns[0]!r}: the times (from {t[0]:g} to {t[-1]:g} s) are too "
             f"large or too closely spaced to be resolved in double precision (fix: give times "
             f"in seconds, one gait cycle of about 1 s)")
+    if not MIN_PERIOD_S <= period <= MAX_PERIOD_S:
+        raise GaitDataError(
+            f"{path}: column {columns[0]!r}: the cycle lasts {period:g} s, outside "
+            f"[{MIN_PERIOD_S:g}, {MAX_PERIOD_S:g}] s (fix: give times in seconds; one gait "
+            f"cycle lasts about 1 s)")
     y = np.hstack([np.asarray(force_N, dtype=float), np.asarray(angles_rad, dtype=float)])
     _check_finite(path, y, columns, "after unit conversion")
     with np.errstate(over="ignore", invalid="ignore"):

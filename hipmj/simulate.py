@@ -290,6 +290,9 @@ class InertialDynamics(DynamicsBase):
         return installed_control_callback(self.control_callback)
 
 
+NPRED = 3   # points of the Lagrange predictor of the head velocity (3 measured best)
+
+
 class MasslessDynamics(DynamicsBase):
     """Force balance with the squeeze term solved for de/dt; inertia dropped."""
 
@@ -298,8 +301,8 @@ class MasslessDynamics(DynamicsBase):
     def __init__(self, *a):
         super().__init__(*a)
         self.n = 3
-        self._hist_t = [-math.inf, -math.inf]   # times of the last two balances (s)
-        self._hist_v = np.zeros((2, 3))         # their head velocities (m/s): Newton's first guess
+        self._hist_t = [-math.inf] * NPRED   # times of the last balances (s)
+        self._hist_v = np.zeros((NPRED, 3))  # their head velocities (m/s): Newton's first guess
         self._J = None               # dF/dv, N s/m, Broyden-updated
         self._dy = np.zeros(3)
         self.newton_iterations = 0
@@ -330,6 +333,22 @@ class MasslessDynamics(DynamicsBase):
         self._J = J
         return J
 
+    def _predict(self, t):
+        ts, vs = self._hist_t, self._hist_v
+        known = [k for k in range(NPRED) if ts[k] > -math.inf]
+        if not known:
+            return np.zeros(3)
+        if len(known) < NPRED:
+            return vs[max(known, key=lambda k: ts[k])].copy()
+        v = np.zeros(3)
+        for i in range(NPRED):
+            w = 1.0
+            for j in range(NPRED):
+                if j != i:
+                    w *= (t - ts[j]) / (ts[i] - ts[j])
+            v += w * vs[i]
+        return v
+
     def balance(self, t, e, stage):
         """Head velocity (m/s) balancing the forces at (t, e); returns (v, film, load).
         If Newton stalls above the tolerance (the film's own error at integrator.film_tol
@@ -349,12 +368,8 @@ class MasslessDynamics(DynamicsBase):
         load = self.loading.load(t)
         f_ext = load + self.m * self.g_grid
         tol = self.cfg.integrator.balance_rtol * max(float(np.linalg.norm(f_ext)), 1e-9)
-        # first guess: linear extrapolation in time of the last two balanced velocities
-        (t1, t2), h = self._hist_t, self._hist_v
-        if t2 > t1 > -math.inf and t != t2:
-            v = h[1] + (h[1] - h[0]) * ((t - t2) / (t2 - t1))
-        else:
-            v = h[1].copy()
+        # first guess: Lagrange extrapolation in time through the last NPRED balances
+        v = self._predict(t)
         R, r = self._force(t, e, v, omega, stage, f_ext)
         if not self.cfg.integrator.reuse_jacobian:
             self._J = None
@@ -396,11 +411,13 @@ class MasslessDynamics(DynamicsBase):
         else:
             raise SolverError(f"massless force balance did not converge at t = {t:.6f} s "
                               f"(residual {np.linalg.norm(R):.3e} N, tolerance {tol:.3e} N)")
-        if t != self._hist_t[1]:
-            self._hist_t[0] = self._hist_t[1]
-            self._hist_v[0] = self._hist_v[1]
-        self._hist_t[1] = t
-        self._hist_v[1] = v
+        ht, hv = self._hist_t, self._hist_v
+        if t in ht:
+            k = ht.index(t)
+        else:
+            k = int(np.argmin(ht))          # replace the oldest
+        ht[k] = t
+        hv[k] = v
         # MuJoCo holds the model: write state and wrench, check the balance through mj_forward
         hip = self.hip
         hip.set_rotation(self.loading.quaternion(t), omega)

@@ -152,11 +152,12 @@ def _expand_range(key: str, spec: dict) -> list:
     if log and (a <= 0 or b <= 0):
         raise ConfigError(where, f"a logarithmic range needs start, stop > 0, got {a!r}, {b!r}",
                           "give positive bounds or log = false")
-    vals = [float(x) for x in (np.geomspace(a, b, n) if log else np.linspace(a, b, n))]
-    if n >= 1:  # the bounds exactly as written, not as round-off made them
-        vals[0] = float(a)
-        if n > 1:
-            vals[-1] = float(b)
+    # 15 significant digits: 4e-05, not the 4.000000000000001e-05 of round-off; the bounds
+    # exactly as written
+    vals = [float(f"{x:.15g}") for x in (np.geomspace(a, b, n) if log else np.linspace(a, b, n))]
+    vals[0] = float(a)
+    if n > 1:
+        vals[-1] = float(b)
     if _field_type(key) == "int" and all(float(v).is_integer() for v in vals):
         vals = [int(v) for v in vals]
     return vals
@@ -454,7 +455,9 @@ def plot_sweep(sweep: Sweep, rows: list[dict], out_dir) -> list[Path]:
     keys = list(sweep.parameters)
     numeric = sweep.numeric
     for key in keys:
-        others = [k for k in keys if k != key]
+        # factorial: one series per combination of the other parameters; zip: the
+        # parameters vary together, so all cases form one series
+        others = [k for k in keys if k != key] if sweep.mode == "factorial" else []
         groups: dict[str, list[dict]] = {}
         for r in rows:
             g = ", ".join(f"{k.split('.')[-1]}={_csv_cell(r[k])}" for k in others) or "all cases"
@@ -503,11 +506,12 @@ def plot_sweep(sweep: Sweep, rows: list[dict], out_dir) -> list[Path]:
         if n_bad:
             title += f"  (red x: {n_bad} case(s) not completed, values up to where they stopped)"
         fig.suptitle(title, fontsize=12)
+        bottom = 0.1
         if handles and others:
             fig.legend(handles, labels, loc="lower center", ncol=min(4, len(handles)), fontsize=8)
-            fig.tight_layout(rect=(0, 0.04 + 0.03 * math.ceil(len(handles) / 4), 1, 0.96))
-        else:
-            fig.tight_layout(rect=(0, 0, 1, 0.96))
+            bottom += 0.03 * math.ceil(len(handles) / 4)
+        # fixed margins (tight_layout costs as much as the drawing itself)
+        fig.subplots_adjust(left=0.05, right=0.985, top=0.9, bottom=bottom + 0.04, wspace=0.3, hspace=0.5)
         p = out / f"{_safe_name(key)}.png"
         fig.savefig(p)
         paths.append(p)
@@ -648,7 +652,6 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
     warm_s = warm_numba(todo) if (todo and warm) else 0.0
     jobs = [(c, (_cfg_dict(c.cfg), str(out / "cases" / c.case_id), sweep.until_s, c.case_id)) for c in todo]
     bar = _Bar(len(sweep.cases), len(sweep.cases) - len(todo), sweep.name, progress)
-    by_id = {c.case_id: c for c in sweep.cases}
 
     def on_done(case, s):
         results[case.case_id] = s
@@ -697,7 +700,6 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
         csv=table["csv"], parquet=table["parquet"], parquet_note=table["parquet_note"], plots=plot_paths,
         rows=rows)
     write_json_atomic(out / "summary.json", summary)
-    del by_id
     return summary
 
 

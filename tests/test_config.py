@@ -63,6 +63,10 @@ BAD_CONFIGS = [
     ({"geometry": {"Rc_m": -0.014}}, "geometry.Rc_m", "positive"),
     ({"geometry": {"c_m": 0.002}}, "geometry.c_m", "not small against Rc"),
     ({"geometry": {"c_m": 0.01}}, "geometry.c_m", "not small against Rc"),
+    ({"geometry": {"c_m": 1e-310}}, "geometry.c_m", "below 1 nm"),
+    ({"geometry": {"Rc_m": 14.0}}, "geometry.Rc_m", "over 1 m"),
+    ({"fluid": {"mu_Pas": 1e-300}}, "fluid.mu_Pas", "outside"),
+    ({"fluid": {"mu_Pas": 1e300}}, "fluid.mu_Pas", "outside"),
     ({"fluid": {"mu_Pas": 0.0}}, "fluid.mu_Pas", "positive"),
     ({"fluid": {"mu_Pas": -0.5}}, "fluid.mu_Pas", "positive"),
     ({"dynamics": {"mode": "inertial", "head_mass_kg": 0.0}}, "dynamics.head_mass_kg", "positive"),
@@ -300,6 +304,8 @@ BAD_GAIT = [
     ("aperiodic", dict(rows="aperiodic"), GaitDataError, r"not periodic.*allow_aperiodic"),
     ("overflow", dict(rows="overflow"), GaitDataError, r"too large to represent"),
     ("huge times", dict(rows="hugetime"), GaitDataError, r"too large or too closely spaced"),
+    ("period too short", dict(rows="shortperiod"), GaitDataError, r"the cycle lasts 1e-09 s, outside"),
+    ("period too long", dict(rows="longperiod"), GaitDataError, r"the cycle lasts 1e\+06 s, outside"),
     ("%BW, overflowing body weight", dict(header=("# force_unit: %BW",), bw="1e308"), GaitDataError,
      r"too large to represent"),
     ("NUL byte", dict(rows="nul"), GaitDataError, r"line \d+"),
@@ -329,6 +335,8 @@ def _bad_rows(kind):
         rows[-1] = rows[-1].replace("1e308", "-1e308")
     elif kind == "hugetime":
         rows = [",".join(["%g" % x, "0", "0", "1000", "0", "0", "0"]) for x in (-1e308, -1e307, 1e307, 1e308)]
+    elif kind in ("shortperiod", "longperiod"):
+        rows = _table(period=1e-9 if kind == "shortperiod" else 1e6)
     elif kind == "nul":
         rows[2] = rows[2] + "\x00"
     return rows

@@ -25,8 +25,9 @@ SETTINGS = settings(max_examples=150, deadline=None,
 KEYS = {sec: [f.name for f in fields(cls) if f.init] for sec, cls in SECTIONS.items()}
 #: plausible values per key, so that random configs often build (and then get solved)
 GOOD = {
-    "geometry": {"Rc_m": [0.014, 0.011, 0.02, 1e-3, 1.0], "c_m": [30e-6, 1e-6, 100e-6, 1e-9, 1e-4]},
-    "fluid": {"mu_Pas": [0.5, 0.001, 0.01, 1e-6, 100.0]},
+    "geometry": {"Rc_m": [0.014, 0.011, 0.02, 1e-3, 1.0, 1e-300, 2.0],
+                 "c_m": [30e-6, 1e-6, 100e-6, 1e-9, 1e-4, 1e-310, 1e-3]},
+    "fluid": {"mu_Pas": [0.5, 0.001, 0.01, 1e-6, 1e6, 1e-300, 1e300]},
     "grid": {"n_theta": [8, 16, 32, 64, 100], "n_phi": [8, 16, 32, 64, 96], "beta_deg": [0.0, 45, 90.0, 179.9]},
     "solver": {"levels": [None, 1, 2, 3, 4], "coarsest": [1, 2, 4, 8], "cycle": ["V", "W"],
                "smoother": ["line", "point"], "pre_sweeps": [0, 1, 2, 3], "post_sweeps": [0, 1, 2],
@@ -141,10 +142,11 @@ def _all_finite(res) -> bool:
     return all(np.all(np.isfinite(np.asarray(v, float))) for v in vals)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")   # overflow in norms of absurd states
 @SETTINGS
 @given(config_dicts(junk_share=0.1),
-       st.sampled_from([(0.0, 0.0, 2.0), (0.0, 0.0, 0.0), (1.0, -2.0, 0.5), (0.0, 0.0, 1e6)]),
-       st.sampled_from([(0.0, 0.0, 0.0), (0.0, -1e-4, 0.0), (1e-3, 0.0, 0.0)]),
+       st.sampled_from([(0.0, 0.0, 2.0), (0.0, 0.0, 0.0), (1.0, -2.0, 0.5), (0.0, 0.0, 1e6), (0.0, 0.0, 1e300)]),
+       st.sampled_from([(0.0, 0.0, 0.0), (0.0, -1e-4, 0.0), (1e-3, 0.0, 0.0), (0.0, -1e300, 0.0)]),
        st.sampled_from([0.5, 0.0, 0.9, 0.999]))
 def test_config_that_builds_gives_finite_film_or_hipmj_error(d, omega, v, ecc):
     from hipmj.film import FilmSolver, FilmState
@@ -172,49 +174,55 @@ cell_floats = st.one_of(
 cells = st.one_of(cell_floats.map(repr), st.sampled_from(["", "abc", "1,5", "1e999", "-inf", "0x10", " 3 ", '"4"']))
 
 
+def _maybe(draw, good, bad, p_bad):
+    return draw(bad) if draw(st.floats(0, 1)) < p_bad else draw(good)
+
+
 @st.composite
 def gait_tables(draw):
+    """(csv text, body_weight_N argument, allow_aperiodic). Half of them are 'clean'
+    (regular times, moderate values, a stated unit) and mostly load; the others get odd
+    times, cells, units, columns and body weights."""
+    clean = draw(st.booleans())
     n = draw(st.integers(0, 12))
-    kind = draw(st.sampled_from(["regular", "regular", "random", "sorted"]))
+    junky = 0.0 if clean else draw(st.sampled_from([0.0, 0.02, 0.2]))     # share of odd cells
+    kind = "regular" if clean else draw(st.sampled_from(["regular", "random", "sorted"]))
     if kind == "regular":
-        period = draw(st.sampled_from([1.0, 1.1, 1e-6, 1e6, 1e-300, 1e300]))
-        t0 = draw(st.sampled_from([0.0, 5.0, -1e300, 1e300]))
+        period = draw(st.sampled_from([1.0, 1.1, 0.05] + ([] if clean else [1e-4, 1e5, 1e-6, 1e6, 1e-300, 1e300])))
+        t0 = draw(st.sampled_from([0.0, 5.0] + ([] if clean else [-1e300, 1e300])))
         times = [t0 + period * k / max(n - 1, 1) for k in range(n)]
     else:
         times = draw(st.lists(cell_floats, min_size=n, max_size=n))
         if kind == "sorted":
             times = sorted(x for x in times if x == x)
-    periodic = draw(st.booleans())
-    data = []
-    for k, t in enumerate(times):
-        row = [repr(t)] + [draw(cells) if draw(st.integers(0, 30)) == 0 else repr(draw(cell_floats))
-                           for _ in range(6)]
-        data.append(row)
-    if periodic and len(data) > 1:
-        data[-1][1:] = data[0][1:]
+    moderate = st.floats(-2000, 2000, allow_nan=False)
+    data = [[repr(t)] + [_maybe(draw, moderate.map(repr), cells, junky) for _ in range(6)] for t in times]
+    if len(data) > 1 and (clean or draw(st.booleans())):
+        data[-1][1:] = data[0][1:]                                         # periodic seam
     cols = list(CSV_COLUMNS)
     if draw(st.booleans()):
-        cols = draw(st.permutations(cols))
+        cols = list(draw(st.permutations(cols)))
         order = [CSV_COLUMNS.index(c) for c in cols]
         data = [[r[i] for i in order] for r in data]
-    if draw(st.integers(0, 9)) == 0:
+    if not clean and draw(st.booleans()):
         cols[draw(st.integers(0, 6))] = "bogus"
-    if draw(st.integers(0, 9)) == 0:
+    if draw(st.booleans()):
         cols = cols + ["extra"]
         data = [r + ["x"] for r in data]
     header = []
-    unit = draw(st.sampled_from(["N", "N", "%BW", "%BW", None, "kN", "", "n  # newton"]))
+    units = ["N", "%BW"] + ([] if clean else [None, "kN", "", "n  # newton"])
+    unit = draw(st.sampled_from(units))
     if unit is not None:
         header.append(f"# force_unit: {unit}")
     if draw(st.booleans()):
-        header.append(f"# body_weight_N: {draw(st.sampled_from(['836', '0', '-5', 'abc', 'nan', '1e308', '70']))}")
-    if draw(st.integers(0, 5)) == 0:
+        header.append("# body_weight_N: " + draw(st.sampled_from(
+            ["836", "70"] + ([] if clean else ["0", "-5", "abc", "nan", "1e308"]))))
+    if not clean and draw(st.booleans()):
         header.append(f"# time_unit: {draw(st.sampled_from(['s', 'ms']))}")
-    if draw(st.integers(0, 5)) == 0:
         header.append(f"# angle_unit: {draw(st.sampled_from(['deg', 'rad']))}")
     text = "\n".join(header + [",".join(cols)] + [",".join(r) for r in data]) + "\n"
-    bw = draw(st.one_of(st.none(), st.sampled_from([836.0, 0.0, -1.0, float("nan"), float("inf"), 1e308, True, "836"])))
-    return text, bw, draw(st.booleans())
+    bws = [None, 836.0] + ([] if clean else [0.0, -1.0, float("nan"), float("inf"), 1e308, True, "836"])
+    return text, draw(st.sampled_from(bws)), draw(st.booleans())
 
 
 _TMP = tempfile.mkdtemp(prefix="hipmj-prop-")
@@ -242,3 +250,11 @@ def test_random_gait_table_loads_finite_or_raises_hipmj_error(table):
     assert np.all(np.diff(cycle.time_s) > 0)
     np.testing.assert_array_equal(cycle.force_N[-1], cycle.force_N[0])
     np.testing.assert_array_equal(cycle.angles_rad[-1], cycle.angles_rad[0])
+    # and the periodic interpolant of what loaded is finite everywhere we look
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gi = GaitInterpolant(cycle)
+        for frac in (0.0, 0.37, 0.999):
+            t = frac * cycle.period_s
+            for val in (gi.force(t), gi.angles(t), gi.angular_velocity(t), gi.rotation(t)):
+                assert np.all(np.isfinite(val)), (text, t)

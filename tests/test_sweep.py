@@ -125,6 +125,8 @@ def test_failed_cases_recorded_and_others_complete(tmp_path, monkeypatch, capsys
     def no_dask():
         raise ImportError("no dask here")
     monkeypatch.setattr(S, "_import_distributed", no_dask)
+    plotted = []
+    monkeypatch.setattr(S, "plot_sweep", lambda sw, rows, out: plotted.append(len(rows)) or [])
     params = {"geometry.c_m": [2e-5, 2e-5, 3e-5, 3e-5], "solver.tol": [1e-8, 1e-14, 1e-8, 1e-14],
               "solver.max_cycles": [60, 1, 60, 1],
               "initial.mode": ["equilibrium", "equilibrium", "equilibrium", "given"],
@@ -138,6 +140,7 @@ def test_failed_cases_recorded_and_others_complete(tmp_path, monkeypatch, capsys
     assert rc == 3
     res = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert res["executor"].startswith("process-pool")
+    assert plotted == [4]  # the summary plots get every case, failed ones included
     st = [r["status"] for r in res["rows"]]
     assert st == ["completed", "failed", "completed", "solver-failed"]
     assert "did not converge" in res["rows"][1]["message"]
@@ -188,13 +191,13 @@ def test_resume_reruns_only_unfinished_cases(tmp_path):
 def test_expansion_ranges_zip_and_case_ids():
     sw = _sweep(parameters={"geometry": {"c_m": {"start": 1e-5, "stop": 1e-4, "num": 3, "log": True}},
                             "grid.n_theta": {"start": 16, "stop": 32, "num": 2}})
-    assert sw.parameters["geometry.c_m"] == pytest.approx([1e-5, 10 ** -4.5, 1e-4], rel=1e-12)
+    assert sw.parameters["geometry.c_m"] == pytest.approx([1e-5, 10 ** -4.5, 1e-4], rel=1e-14)
     assert sw.parameters["grid.n_theta"] == [16, 32] and isinstance(sw.parameters["grid.n_theta"][0], int)
     assert len(sw.cases) == 6
     assert sw.cases[5].cfg.grid.n_theta == 32 and sw.cases[5].cfg.geometry.c_m == 1e-4
     assert sw.cases[5].cfg.grid.n_phi == 16  # the base
     lin = _sweep(parameters={"fluid.mu_Pas": {"start": 0.1, "stop": 0.5, "num": 5}})
-    assert lin.parameters["fluid.mu_Pas"] == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5], rel=1e-12)
+    assert lin.parameters["fluid.mu_Pas"] == [0.1, 0.2, 0.3, 0.4, 0.5]  # exactly, no round-off
     z = _sweep(mode="zip", parameters={"geometry.c_m": [2e-5, 3e-5], "fluid.mu_Pas": [0.1, 0.2]})
     assert [(c.cfg.geometry.c_m, c.cfg.fluid.mu_Pas) for c in z.cases] == [(2e-5, 0.1), (3e-5, 0.2)]
     a, b = _sweep(), _sweep()
