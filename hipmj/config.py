@@ -150,8 +150,9 @@ class SolverOptions:
                      "leave unset for full depth, or 3 for the paper's V-cycle")
         if not isinstance(self.cycle, str) or self.cycle not in ("V", "W"):
             raise ConfigError("solver.cycle", f"must be 'V' or 'W', got {self.cycle!r}", "use 'V'")
-        if not isinstance(self.smoother, str) or self.smoother not in ("line", "point"):
-            raise ConfigError("solver.smoother", f"must be 'line' or 'point', got {self.smoother!r}", "use 'line'")
+        if not isinstance(self.smoother, str) or self.smoother not in ("line", "hybrid", "point"):
+            raise ConfigError("solver.smoother", f"must be 'line', 'hybrid' or 'point', got {self.smoother!r}",
+                              "use 'line'")
         for name in ("pre_sweeps", "post_sweeps", "coarse_sweeps", "max_cycles", "coarsest"):
             v = getattr(self, name)
             lo = 0 if name in ("pre_sweeps", "post_sweeps") else 1

@@ -182,7 +182,7 @@ class FilmSolver:
         s = self._scratch
         status, cycles, rel, work = K.mg_solve(
             g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
-            self.aS, self.r, self.pold, opt.cavitation, opt.smoother == "line", opt.pre_sweeps,
+            self.aS, self.r, self.pold, opt.cavitation, {"point": 0, "line": 1, "hybrid": 2}[opt.smoother], opt.pre_sweeps,
             opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol if tol is None else tol,
             opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], s[2], s[3], s[4], self._act,
             s[5], s[6])

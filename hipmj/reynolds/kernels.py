@@ -145,10 +145,17 @@ def smooth(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, line, sweeps, reverse,
     """`sweeps` Gauss-Seidel sweeps over the interior: line relaxation along phi (exact
     tridiagonal solve per theta row) when `line`, else pointwise; projected onto p >= 0
     when `cav`. `reverse` runs the rows backwards (for a symmetric cycle)."""
+    # line: 0 pointwise everywhere, 1 lines everywhere, 2 lines only on rows where the phi
+    # coupling dominates (constant-h anisotropy (dtheta/dphi)^2 / sin^2(theta) > 2)
+    aniso = ((n_j - 1.0) / (n_i - 1.0)) ** 2
     for s in range(sweeps):
         for ii in range(1, n_i - 1):
             i = n_i - 1 - ii if reverse else ii
-            if line:
+            use_line = line == 1
+            if line == 2:
+                st = np.sin(np.pi * i / (n_i - 1.0))
+                use_line = aniso > 2.0 * st * st
+            if use_line:
                 _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, act, cpr, dpr)
             else:
                 for jj in range(1, n_j - 1):
