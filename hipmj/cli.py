@@ -190,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarse grids only (minutes), for a first look")
     p.add_argument("--force", action="store_true", help="overwrite an existing results folder")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the Markdown")
+    p.add_argument("--compare-dir", action="append", default=None, metavar="DIR",
+                   help="a `hipmj compare` results folder to check the paper's claims against (repeatable)")
     p.set_defaults(func=lambda a: __import__("hipmj.validate", fromlist=["cli_main"]).cli_main(a))
     p = sub.add_parser("sweep", help="parameter study: many runs from a SWEEP.toml (process pool or Dask)")
     p.add_argument("sweep_file", help="SWEEP.toml: a base config plus the parameters to vary")

@@ -105,8 +105,8 @@ class Fluid:
 @dataclass(frozen=True)
 class GridSpec:
     """Cup grid: intervals in theta and phi (nodes = intervals + 1), phi start beta."""
-    n_theta: int = 128
-    n_phi: int = 128
+    n_theta: int = 64
+    n_phi: int = 64
     beta_deg: float = 45.0
 
     def __post_init__(self):

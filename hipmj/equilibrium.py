@@ -80,11 +80,13 @@ def steady_equilibrium(solver: FilmSolver, load_N, omega_radps=(0.0, 0.0, 0.0), 
             step = -np.linalg.solve(J, R)
         except np.linalg.LinAlgError:
             raise EquilibriumError(f"singular film Jacobian at e = {e * 1e6} um") from None
-        # never let one step close more than 90 % of the remaining gap
+        # never let one step close more than 90 % of the remaining radial gap (tangential
+        # moves along the wall are not limited)
         lam = 1.0
-        sn = float(np.linalg.norm(step))
-        if sn > 0.9 * gap and np.linalg.norm(e + step) > np.linalg.norm(e):
-            lam = 0.9 * gap / sn
+        en0 = float(np.linalg.norm(e))
+        grow = float(np.linalg.norm(e + step)) - en0
+        if grow > 0.9 * gap:
+            lam = 0.9 * gap / grow
         accepted = False
         for _ in range(30):
             en = e + lam * step

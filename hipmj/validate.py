@@ -828,6 +828,9 @@ def run_validation(quick: bool = False, compare_dir=None, folder: Path | None = 
     else:
         sent = ("Recommendation: none of the grids tried has a GCI under 1 % on both hmin and |F|; use the "
                 f"finest grid tried ({grids[-1]} x {grids[-1]}) and treat hmin as uncertain by its GCI.")
+    sent += (" Caveat: this grid holds for the heel-strike state (hmin about "
+             f"{ms['hmin_star_um']:.2g} um); thinner films need finer grids (see the grid columns of "
+             "section 1), so check the GCI again when hmin falls well below 0.1 um.")
     if quick:
         sent += " (Quick mode: coarse grids only; run the full report for the recommendation.)"
     res["recommendation"] = sent
@@ -839,10 +842,14 @@ def run_validation(quick: bool = False, compare_dir=None, folder: Path | None = 
 
     # ---------------------------------------------------------------- 5
     md += ["## 5. Four-cycle comparison", ""]
-    if compare_dir is not None and (Path(compare_dir) / "comparison.json").exists():
-        text, cj = comparison_section(compare_dir)
-        md.append(text)
-        res["comparison"] = cj
+    dirs = [] if compare_dir is None else ([compare_dir] if isinstance(compare_dir, (str, Path)) else list(compare_dir))
+    dirs = [d for d in dirs if (Path(d) / "comparison.json").exists()]
+    if dirs:
+        res["comparison"] = {}
+        for d in dirs:
+            text, cj = comparison_section(d)
+            md += [f"### `{Path(d).name}`", "", text]
+            res["comparison"][str(d)] = cj
     else:
         md += ["No compare results folder given. Produce one with `hipmj compare` (the physical model: "
                "massless dynamics with the squeeze term) or `hipmj compare --preset paper` (the paper's "

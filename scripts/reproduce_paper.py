@@ -20,15 +20,30 @@ ROOT = Path(__file__).resolve().parents[1]
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(ROOT / "docs"), help="folder for validation.md/.json and figures/")
-    ap.add_argument("--compare-dir", default=None, help="a `hipmj compare` results folder for section 5")
+    ap.add_argument("--compare-dir", action="append", default=None,
+                    help="existing `hipmj compare` results folder(s) for section 5 (repeatable); "
+                         "default: run both comparisons now")
+    ap.add_argument("--no-compare", action="store_true", help="skip section 5")
     ap.add_argument("--quick", action="store_true", help="coarse grids only")
     a = ap.parse_args(argv)
     from hipmj.validate import write_report
     t0 = time.perf_counter()
-    if a.compare_dir is not None and not (Path(a.compare_dir) / "comparison.json").exists():
-        print(f"reproduce_paper: {a.compare_dir}/comparison.json not found", file=sys.stderr)
-        return 2
-    write_report(a.out, quick=a.quick, compare_dir=a.compare_dir, figures_subdir=True,
+    dirs = a.compare_dir
+    if dirs is None and not a.no_compare:
+        # the two four-cycle comparisons: the physical default and the paper's own model
+        from hipmj.config import load_config
+        from hipmj.output.results import compare
+        dirs = []
+        for preset, name in (("default", "compare-massless-squeeze"), ("paper", "compare-paper")):
+            d = ROOT / "results" / name
+            print(f"reproduce_paper: hipmj compare --preset {preset} -> {d}", file=sys.stderr, flush=True)
+            compare(load_config(preset=preset), d, force=True, progress=False)
+            dirs.append(str(d))
+    for d in dirs or []:
+        if not (Path(d) / "comparison.json").exists():
+            print(f"reproduce_paper: {d}/comparison.json not found", file=sys.stderr)
+            return 2
+    write_report(a.out, quick=a.quick, compare_dir=dirs, figures_subdir=True,
                  log=lambda s: print(s, file=sys.stderr, flush=True))
     dt = time.perf_counter() - t0
     out = Path(a.out)

@@ -13,7 +13,7 @@ from hipmj.validate import FIG_OMEGA, FIG_PUBLISHED, table1_sweep, velocity_fiel
 # mesh study of set-up z (rotation about grid z, load along the apex, Reynolds
 # cavitation), D = 0.0083: hmin/c on 64 x 64 and on the finest grid, 512 x 512
 H64 = 0.0021598
-H_FINEST = None  # filled from the full validation run below
+H_FINEST = 0.0020789
 SAFETY = 2.0
 
 
