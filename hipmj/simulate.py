@@ -117,7 +117,7 @@ class ConstantLoading:
 @dataclass
 class StageRecord:
     """What stage 0 of a step saw at the accepted state."""
-    t: float = 0.0
+    t: float = -math.inf
     e: np.ndarray = field(default_factory=lambda: np.zeros(3))
     v: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fluid: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -371,21 +371,17 @@ class MasslessDynamics(DynamicsBase):
         # first guess: Lagrange extrapolation in time through the last NPRED balances
         v = self._predict(t)
         R, r = self._force(t, e, v, omega, stage, f_ext)
+        if float(np.linalg.norm(R)) > float(np.linalg.norm(f_ext)) and self.record.t != -math.inf:
+            # a wild prediction (the residual exceeds the load): start from the accepted state
+            v = self.record.v.copy()
+            R, r = self._force(t, e, v, omega, stage, f_ext)
         if not self.cfg.integrator.reuse_jacobian:
             self._J = None
         refreshed = False
-        stalled = 0
-        best = math.inf
         for it in range(40):
             rn = float(np.linalg.norm(R))
             if rn <= tol:
                 break
-            if rn > 0.5 * best:
-                stalled += 1
-                if stalled >= 3:
-                    raise SolverError(f"massless force balance stalls at t = {t:.6f} s "
-                                      f"(residual {rn:.3e} N, tolerance {tol:.3e} N)")
-            best = min(best, rn)
             if self._J is None:
                 self._jacobian(t, e, v, omega, stage, f_ext, R)
                 refreshed = True
@@ -394,20 +390,30 @@ class MasslessDynamics(DynamicsBase):
             except np.linalg.LinAlgError:
                 self._J = None
                 continue
-            vn = v + dv
-            Rn, rn_film = self._force(t, e, vn, omega, stage, f_ext)
-            self.newton_iterations += 1
-            if np.linalg.norm(Rn) > 0.5 * rn and not refreshed:
-                # poor progress: refresh the Jacobian at the better point
+            # damped Newton: the first of 1, 1/2, 1/4, ... of the step that lowers the residual
+            lam = 1.0
+            for _ in range(6):
+                vn = v + lam * dv
+                Rn, rn_film = self._force(t, e, vn, omega, stage, f_ext)
+                self.newton_iterations += 1
                 if np.linalg.norm(Rn) < rn:
-                    v, R, r = vn, Rn, rn_film
+                    break
+                lam *= 0.5
+            else:
+                if not refreshed:
+                    self._jacobian(t, e, v, omega, stage, f_ext, R)
+                    refreshed = True
+                    continue
+                raise SolverError(f"massless force balance stalls at t = {t:.6f} s "
+                                  f"(residual {rn:.3e} N, tolerance {tol:.3e} N)")
+            # Broyden (good) update with the step taken: J += (dR - J s) s^T / s.s
+            step = vn - v
+            self._J += np.outer((Rn - R) - self._J @ step, step) / float(step @ step)
+            v, R, r = vn, Rn, rn_film
+            if float(np.linalg.norm(R)) > 0.5 * rn and not refreshed:
+                # poor progress: refresh the Jacobian at the new point
                 self._jacobian(t, e, v, omega, stage, f_ext, R)
                 refreshed = True
-                continue
-            # Broyden (good) update: J += (dR - J dv) dv^T / dv.dv
-            dR = Rn - R
-            self._J += np.outer(dR - self._J @ dv, dv) / float(dv @ dv)
-            v, R, r = vn, Rn, rn_film
         else:
             raise SolverError(f"massless force balance did not converge at t = {t:.6f} s "
                               f"(residual {np.linalg.norm(R):.3e} N, tolerance {tol:.3e} N)")
@@ -455,6 +461,12 @@ class MasslessDynamics(DynamicsBase):
 
     def initial_state(self, e0, v0):
         return np.array(e0, float)
+
+    def on_reject(self):
+        super().on_reject()
+        # the predictor forgets the rejected attempt's stages: only the accepted state stays
+        self._hist_t = [self.record.t] + [-math.inf] * (NPRED - 1)
+        self._hist_v[0] = self.record.v
 
     def checkpoint_state(self):
         d = super().checkpoint_state()

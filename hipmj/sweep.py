@@ -271,14 +271,37 @@ def _cfg_dict(cfg: RunConfig) -> dict:
     return cd(cfg)
 
 
-def _run_case(cfg_dict: dict, out_dir: str, t_end_s, label: str) -> dict:
-    """Run one case into out_dir (worker side); never raises: a failure is a summary."""
+def _try_checkpoint(cfg: RunConfig, out_dir: str, label: str) -> dict | None:
+    """Continue an interrupted case from its checkpoint (bit-exact, see `hipmj run --resume`)
+    when the folder's config is the case's config; None where that is not possible."""
+    from .output.results import run_to_folder
+    d = Path(out_dir)
+    try:
+        if not (d / "checkpoint.npz").is_file() or (d / "config.toml").read_text(encoding="utf-8") != cfg.to_toml():
+            return None
+        s = run_to_folder(None, d, progress=False, label=label, resume=True)
+    except (HipmjError, OSError, ValueError, KeyError):
+        return None  # e.g. made for another until_s: the case runs again from its start
+    s["resumed_from_checkpoint"] = True
+    return s
+
+
+def _run_case(cfg_dict: dict, out_dir: str, t_end_s, label: str, try_resume: bool = False) -> dict:
+    """Run one case into out_dir (worker side); never raises: a failure is a summary.
+    With try_resume, an interrupted case with a checkpoint continues from it."""
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     t0 = time.perf_counter()
+    if _STOPPED[0]:
+        return dict(status="interrupted", message="not started: the sweep was interrupted", wall_s=0.0)
     try:
         from .output.results import run_to_folder
         cfg = config_from_dict(cfg_dict)
-        return run_to_folder(cfg, out_dir, force=True, progress=False, label=label, t_end_s=t_end_s)
+        s = _try_checkpoint(cfg, out_dir, label) if try_resume else None
+        if s is None:
+            s = run_to_folder(cfg, out_dir, force=True, progress=False, label=label, t_end_s=t_end_s)
+        if s.get("status") == "interrupted":  # the run caught SIGINT/SIGTERM itself
+            _STOPPED[0] = True
+        return s
     except KeyboardInterrupt:
         raise
     except BaseException as ex:  # noqa: BLE001 - a failed case must not stop the sweep
@@ -294,8 +317,19 @@ def _run_case(cfg_dict: dict, out_dir: str, t_end_s, label: str) -> dict:
         return s
 
 
+_STOPPED = [False]  # a pool worker saw SIGINT/SIGTERM: the cases it is given later do not start
+
+
+def _pool_stop(signum, frame):
+    _STOPPED[0] = True
+
+
 def _pool_init():
+    import signal
     os.environ["NUMBA_NUM_THREADS"] = "1"
+    _STOPPED[0] = False
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _pool_stop)
 
 
 def _case_done(case: SweepCase, case_dir: Path) -> dict | None:
@@ -553,16 +587,28 @@ def _run_local_pool(jobs, workers, on_done):
     ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_init) as ex:
         futs = {ex.submit(_run_case, *args): case for case, args in jobs}
-        try:
-            for f in cf.as_completed(futs):
+        reported = set()
+
+        def collect(fs):
+            for f in fs:
+                if f in reported or f.cancelled():
+                    continue
                 try:
                     s = f.result()
                 except Exception as e:  # noqa: BLE001 - a lost worker process
                     s = {"status": "error", "message": f"{type(e).__name__}: {e}"}
+                reported.add(f)
                 on_done(futs[f], s)
+
+        try:
+            collect(cf.as_completed(futs))
         except KeyboardInterrupt:
+            # the workers got the signal too: running cases stop at their next step and
+            # write a checkpoint; queued ones do not start. Record what they report (a
+            # second Ctrl-C gives up waiting).
             for f in futs:
                 f.cancel()
+            collect(cf.as_completed([f for f in futs if not f.cancelled()]))
             raise
 
 
@@ -650,7 +696,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
                                  "(or leave --scheduler out for a local process pool)") from None
             dist = None
     warm_s = warm_numba(todo) if (todo and warm) else 0.0
-    jobs = [(c, (_cfg_dict(c.cfg), str(out / "cases" / c.case_id), sweep.until_s, c.case_id)) for c in todo]
+    jobs = [(c, (_cfg_dict(c.cfg), str(out / "cases" / c.case_id), sweep.until_s, c.case_id, resume))
+            for c in todo]
     bar = _Bar(len(sweep.cases), len(sweep.cases) - len(todo), sweep.name, progress)
 
     def on_done(case, s):
@@ -695,6 +742,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
     summary = dict(
         name=sweep.name, mode=sweep.mode, until_s=sweep.until_s, parameters=sweep.parameters,
         n_cases=len(sweep.cases), ran=len(todo) - len(missing), skipped=len(sweep.cases) - len(todo),
+        resumed_from_checkpoint=sum(bool(results.get(c.case_id, {}).get("resumed_from_checkpoint"))
+                                    for c in todo),
         counts=counts, all_completed=not missing and all(r["status"] == "completed" for r in rows),
         interrupted=interrupted, executor=executor, warm_numba_s=warm_s, wall_s=wall,
         csv=table["csv"], parquet=table["parquet"], parquet_note=table["parquet_note"], plots=plot_paths,
@@ -713,7 +762,8 @@ def cli_main(args) -> int:
     res = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, local_pool=args.local_pool,
                     resume=args.resume, force=args.force, progress=not args.no_progress)
     counts = ", ".join(f"{v} {k}" for k, v in sorted(res["counts"].items()))
-    print(f"{res['n_cases']} case(s): {counts} ({res['ran']} run, {res['skipped']} skipped as complete; "
+    resumed = f", {res['resumed_from_checkpoint']} continued from a checkpoint" if res["resumed_from_checkpoint"] else ""
+    print(f"{res['n_cases']} case(s): {counts} ({res['ran']} run{resumed}, {res['skipped']} skipped as complete; "
           f"{res['executor']}, {res['wall_s']:.1f} s)")
     for r in res["rows"]:
         if r["status"] != "completed":

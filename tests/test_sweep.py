@@ -259,3 +259,41 @@ def test_table_without_pyarrow(tmp_path, monkeypatch):
     assert res["parquet"] is None and "pyarrow" in res["parquet_note"]
     assert not (tmp_path / "summary.parquet").exists()
     assert (tmp_path / "summary.csv").read_text() == "case_id,a,status\n000-x,1.5,completed\n001-y,,failed\n"
+
+
+def test_resume_continues_an_interrupted_case_from_its_checkpoint(tmp_path, monkeypatch):
+    """A case stopped after 3 steps (as by SIGTERM: flag, checkpoint, status 'interrupted')
+    is continued from its checkpoint by --resume and ends bit-identical to a straight run."""
+    import hipmj.output.results as R
+    sw = _sweep(parameters={"geometry.c_m": [2e-5, 3e-5]})
+    out = tmp_path / "out"
+    first = S.run_sweep(sw, out, workers=2, local_pool=True, progress=False, plots=False)
+    case = sw.cases[1]
+    d = out / "cases" / case.case_id
+    ref_series = (d / "series.csv").read_text()
+
+    class StopAfter3:
+        def __init__(self):
+            self.n = 0
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def __call__(self):
+            self.n += 1
+            return self.n >= 3
+
+    with monkeypatch.context() as m:
+        m.setattr(R, "StopOnSignal", StopAfter3)
+        s = run_to_folder(case.cfg, d, force=True, progress=False, t_end_s=UNTIL)
+    assert s["status"] == "interrupted" and (d / "checkpoint.npz").exists()
+    assert s["t_end_s"] < UNTIL
+    res = S.run_sweep(sw, out, workers=2, local_pool=True, resume=True, progress=False, plots=False)
+    assert (res["ran"], res["skipped"], res["resumed_from_checkpoint"]) == (1, 1, 1)
+    assert res["counts"] == {"completed": 2}
+    assert (d / "series.csv").read_text() == ref_series
+    for a, b in zip(first["rows"], res["rows"]):
+        assert all(_same(a[k], b[k]) for k in NUMBERS)
