@@ -192,11 +192,36 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
         summary["phases"] = tab
         summary["hmin_min_um"] = float(np.min(series["hmin_um"]))
         summary["pmax_max_MPa"] = float(np.max(series["pmax_MPa"]))
+        summary["resolution"] = film_resolution(series, cfg)
     write_json_atomic(out / "summary.json", summary)
     if cfg.output.plots and len(series["time_s"]) > 1:
         from .plots import plot_comparison
         plot_comparison({cfg.film.velocity_model: series}, period, report_cycle + int(round(t0 / period)), out)
     return summary
+
+
+#: cells across the pressure spike at which the mesh study (docs/validation.md) found
+#: hmin and |F| within 1 % (GCI) on the default grid
+RESOLVED_CELLS = 2.0
+
+
+def film_resolution(series: dict, cfg: RunConfig) -> dict:
+    """How well the grid resolves the thinnest film of a run: the half-width of the
+    low-film zone, gamma* = sqrt(2 hmin / |e|) (h doubles there), in grid cells."""
+    h = np.asarray(series["hmin_um"]) * 1e-6
+    e = np.linalg.norm(np.stack([series[f"e_{k}_um"] for k in "xyz"], axis=1), axis=1) * 1e-6
+    k = int(np.argmin(h))
+    width = float(np.sqrt(2.0 * h[k] / max(e[k], 1e-30)))
+    cells = width / (np.pi / cfg.grid.n_theta)
+    ok = cells >= RESOLVED_CELLS
+    need = int(2 ** np.ceil(np.log2(cfg.grid.n_theta * RESOLVED_CELLS / max(cells, 1e-9))))
+    return dict(thinnest_hmin_um=float(h[k] * 1e6), at_time_s=float(series["time_s"][k]),
+                spike_half_width_deg=float(np.rad2deg(width)), cells_across=float(cells), resolved=bool(ok),
+                note="resolved as in the mesh study" if ok else
+                (f"the thinnest film ({h[k] * 1e6:.4g} um at t = {series['time_s'][k]:.3f} s) spans only "
+                 f"{cells:.2f} cells of this {cfg.grid.n_theta}-interval grid (the mesh study needs "
+                 f">= {RESOLVED_CELLS:g}): values there are not grid-converged; about "
+                 f"--set grid.n_theta={need} --set grid.n_phi={need} would resolve it"))
 
 
 def _worker(args):
@@ -248,6 +273,9 @@ def compare(cfg: RunConfig, out_dir, models=("goenka-booker", "modified"), force
     for m, s in zip(models, summaries):
         md.append(f"- {m}: {s.get('status')}: {s.get('message')} (wall {s.get('wall_s', float('nan')):.1f} s, "
                   f"{s.get('film_solves', 0)} film solves)")
+        res_ = s.get("resolution")
+        if res_ and not res_.get("resolved", True):
+            md.append(f"  - resolution warning: {res_['note']}")
     md += ["", "Friction in N, hmin in um, pmax in MPa.", ""]
     if tables:
         md.append(comparison_markdown(tables))
