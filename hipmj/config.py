@@ -278,6 +278,8 @@ class Gait:
 
     def __post_init__(self):
         _check_type("gait.file", self.file, (str,), "a path to a gait CSV, or '' for the bundled cycle")
+        if "\x00" in self.file:
+            raise ConfigError("gait.file", f"{self.file!r} contains a NUL character", "give a valid file path")
         if not isinstance(self.format, str) or self.format not in ("hipmj", "orthoload"):
             raise ConfigError("gait.format", f"unknown format {self.format!r}", "hipmj or orthoload")
         _positive("gait.body_weight_N", self.body_weight_N, "body weight in newtons, e.g. 836")
@@ -417,7 +419,11 @@ def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        body = v.replace("\\", "\\\\").replace('"', '\\"')
+        # control characters are not allowed raw in a TOML basic string
+        body = "".join(f"\\u{ord(ch):04x}" if (ord(ch) < 0x20 and ch != "\t") or ord(ch) == 0x7f else ch
+                       for ch in body)
+        return '"' + body + '"'
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     return repr(v)

@@ -348,8 +348,8 @@ def _open_text(path) -> tuple[Path, list[str]]:
     except FileNotFoundError:
         raise GaitDataError(f"{p}: gait file not found (fix: check the path; the bundled "
                             f"cycle is hipmj.gait.bundled_gait_path())") from None
-    except OSError as exc:
-        raise GaitDataError(f"{p}: cannot read the gait file: {exc}") from None
+    except (OSError, ValueError) as exc:       # ValueError: e.g. a NUL in the path
+        raise GaitDataError(f"{p}: cannot read the gait file: {exc} (fix: check the path)") from None
     return p, text.splitlines()
 
 

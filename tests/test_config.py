@@ -137,7 +137,7 @@ BAD_CONFIGS = [
     ({"initial": {"frame": "pelvis"}}, "initial.frame", "unknown frame"),
     ({"integrator": {"rule": "rk4"}}, "integrator.rule", "unknown rule"),
     ({"gait": {"format": "c3d"}}, "gait.format", "unknown format"),
-    ({"solver": {"smoother": "jacobi"}}, "solver.smoother", "'line' or 'point'"),
+    ({"solver": {"smoother": "jacobi"}}, "solver.smoother", "must be 'line'"),
     ({"solver": {"cycle": "F"}}, "solver.cycle", "'V' or 'W'"),
     # inconsistent combinations
     ({"film": {"squeeze": False}}, "film.squeeze", "massless mode needs the squeeze term"),
@@ -403,3 +403,58 @@ def test_orthoload_bad_inputs(tmp_path):
     for bw in (0.0, -1.0, NAN, "heavy", True, 10 ** 400):
         with pytest.raises(ConfigError, match=r"^gait\.body_weight_N: "):
             load_orthoload(p, bw)
+
+
+# --------------------------------------------------------------------------- MJCF model
+@pytest.fixture(scope="module")
+def mjcf():
+    from hipmj.model import DEFAULT_MODEL_PATH
+    return DEFAULT_MODEL_PATH.read_text()
+
+
+def _no_head_joints(xml):
+    import re
+    return re.sub(r'\s*<joint name="head_[^"]*"[^>]*/>', "", xml)
+
+
+@pytest.mark.parametrize("edit, pattern", [
+    (lambda x: x.replace('<body name="cup"', '<body name="shell"'), r"no body named 'cup'"),
+    (lambda x: x.replace('<body name="head"', '<body name="ball"'), r"no body named 'head'"),
+    (_no_head_joints, r"no joint named 'head_x'"),
+    (lambda x: x.replace('name="head_x" type="slide"', 'name="head_x" type="hinge"'), r"'head_x' must be a slide"),
+    (lambda x: x.replace('name="head_rotation" type="ball"', 'name="head_rotation" type="slide" axis="1 1 0"'),
+     r"'head_rotation' must be a ball"),
+    (lambda x: x.replace('mass="0.1"', 'mass="0"'), r"mass"),
+    (lambda x: x.replace('mass="0.1"', 'mass="-0.1"'), r"mass|compile"),
+    (lambda x: x.replace('<inertial pos="0 0 0"', '<inertial pos="0.001 0 0"'), r"centre of mass"),
+    (lambda x: x.replace("<worldbody>", "<worldbody><bogus/>"), r"cannot compile"),
+], ids=["no cup", "no head", "head without joints", "slide is a hinge", "ball is a slide", "mass 0",
+        "mass < 0", "offset com", "bad xml"])
+def test_bad_mjcf_raises_model_error(mjcf, edit, pattern):
+    from hipmj.errors import ModelError
+    from hipmj.model import load_model_from_string
+    bad = edit(mjcf)
+    assert bad != mjcf
+    with pytest.raises(ModelError, match=pattern) as ei:
+        load_model_from_string(bad)
+    assert "fix" in str(ei.value)
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"head_mass_kg": 0.0}, "head_mass_kg"), ({"head_mass_kg": -0.1}, "head_mass_kg"),
+    ({"head_mass_kg": NAN}, "head_mass_kg"), ({"head_mass_kg": "heavy"}, "head_mass_kg"),
+    ({"head_mass_kg": True}, "head_mass_kg"), ({"head_mass_kg": [0.1]}, "head_mass_kg"),
+    ({"gravity_grid": [0, -9.81]}, "gravity_grid"), ({"gravity_grid": [0, 0, NAN]}, "gravity_grid"),
+    ({"gravity_grid": "down"}, "gravity_grid"), ({"gravity_grid": [0, 0, "g"]}, "gravity_grid"),
+])
+def test_bad_model_arguments(kw, field):
+    from hipmj.model import load_model
+    with pytest.raises(ConfigError) as ei:
+        load_model(**kw)
+    assert ei.value.field == field and ei.value.fix, str(ei.value)
+
+
+def test_model_from_non_string():
+    from hipmj.model import load_model_from_string
+    with pytest.raises(ConfigError, match=r"^xml: "):
+        load_model_from_string(b"<mujoco/>")

@@ -30,7 +30,7 @@ GOOD = {
     "fluid": {"mu_Pas": [0.5, 0.001, 0.01, 1e-6, 1e6, 1e-300, 1e300]},
     "grid": {"n_theta": [8, 16, 32, 64, 100], "n_phi": [8, 16, 32, 64, 96], "beta_deg": [0.0, 45, 90.0, 179.9]},
     "solver": {"levels": [None, 1, 2, 3, 4], "coarsest": [1, 2, 4, 8], "cycle": ["V", "W"],
-               "smoother": ["line", "point"], "pre_sweeps": [0, 1, 2, 3], "post_sweeps": [0, 1, 2],
+               "smoother": ["line", "hybrid", "point"], "pre_sweeps": [0, 1, 2, 3], "post_sweeps": [0, 1, 2],
                "coarse_sweeps": [1, 5, 20], "tol": [1e-8, 1e-6, 1e-3, 1.0], "max_cycles": [1, 10, 60],
                "cavitation": [True, False], "full_multigrid": [True, False]},
     "film": {"velocity_model": ["goenka-booker", "modified"], "squeeze": [True, False]},
@@ -67,7 +67,7 @@ scalars = st.one_of(
     st.booleans(),
     st.none(),
     st.text(max_size=8),
-    st.sampled_from(["", "V", "line", "nan", "30e-6", "massless", "true"]),
+    st.sampled_from(["", "V", "line", "nan", "30e-6", "massless", "true", "a\nb", "x\x00", "\x7f\"\\", "é"]),
 )
 junk = st.one_of(
     scalars,
