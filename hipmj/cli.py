@@ -34,7 +34,16 @@ def _config_args(p: argparse.ArgumentParser):
 
 def _load(args, extra=()):
     from .config import load_config
-    return load_config(args.config, args.preset, tuple(args.set) + tuple(extra))
+    from .errors import ConfigError
+    extra = tuple(extra)
+    if getattr(args, "allow_aperiodic", False):
+        extra += ("gait.allow_aperiodic=true",)
+    cfg = load_config(args.config, args.preset, tuple(args.set) + extra)
+    until = getattr(args, "until", None)
+    if until is not None and not (np.isfinite(until) and until > cfg.run.t_start_s):
+        raise ConfigError("--until", f"must be a finite time after run.t_start_s = {cfg.run.t_start_s} s, got {until!r}",
+                          "give the simulated end time in seconds, e.g. --until 0.02")
+    return cfg
 
 
 def cmd_film(args) -> int:
@@ -110,7 +119,7 @@ def cmd_equilibrium(args) -> int:
 def cmd_run(args) -> int:
     from .output.results import run_to_folder
     extra = [f"film.velocity_model={json.dumps(args.velocity_model)}"] if args.velocity_model else []
-    extra += [f"run.cycles={args.cycles}"] if args.cycles else []
+    extra += [f"run.cycles={args.cycles}"] if args.cycles is not None else []
     extra += [f"dynamics.mode={json.dumps(args.dynamics)}"] if args.dynamics else []
     extra += [f"initial.mode={json.dumps(args.initial_state)}"] if args.initial_state else []
     if args.resume:
@@ -126,7 +135,7 @@ def cmd_run(args) -> int:
 
 def cmd_compare(args) -> int:
     from .output.results import compare
-    extra = [f"run.cycles={args.cycles}"] if args.cycles else []
+    extra = [f"run.cycles={args.cycles}"] if args.cycles is not None else []
     extra += [f"dynamics.mode={json.dumps(args.dynamics)}"] if args.dynamics else []
     extra += [f"initial.mode={json.dumps(args.initial_state)}"] if args.initial_state else []
     cfg = _load(args, extra)
@@ -176,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--dynamics", default=None, help="massless | inertial")
         p.add_argument("--initial-state", default=None, help="equilibrium | given")
         p.add_argument("--until", type=float, default=None, help="stop at this simulated time, s")
+        p.add_argument("--allow-aperiodic", action="store_true",
+                       help="accept a gait table whose first and last rows disagree (the seam is blended)")
         p.add_argument("--out", default=None, help="results folder")
         p.add_argument("--force", action="store_true", help="overwrite an existing results folder")
         p.add_argument("--no-progress", action="store_true")

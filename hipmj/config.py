@@ -368,6 +368,17 @@ class RunConfig:
             if not isinstance(sec, _SECTION_CLASSES[f.name]):
                 raise ConfigError(f.name, f"must be a {_SECTION_CLASSES[f.name].__name__}, got {sec!r}",
                                   f"build it with hipmj.config.{_SECTION_CLASSES[f.name].__name__}(...)")
+            # a safety net for fields added without their own check: by annotation
+            for k in fields(sec):
+                if not k.init:
+                    continue
+                v, name = getattr(sec, k.name), f"{f.name}.{k.name}"
+                if k.type in ("bool", bool):
+                    _boolean(name, v, f"true or false (default {str(k.default).lower()})")
+                elif k.type in ("float", float):
+                    _finite(name, v, f"a number such as the default, {k.default!r}")
+                elif k.type in ("str", str) and not isinstance(v, str):
+                    raise ConfigError(name, f"must be a string, got {v!r}", f"e.g. the default, {k.default!r}")
         # the multigrid depth must fit the grid now, not when the film solver is built
         # (hipmj.grid.CupGrid makes the same check)
         lv = self.solver.levels

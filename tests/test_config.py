@@ -162,6 +162,26 @@ def test_bad_config_raises_config_error_naming_field_and_fix(d, field, fragment)
     assert "(fix: " in msg and ex.fix, f"no fix given: {msg}"
 
 
+def _typed_fields():
+    from dataclasses import fields
+    from hipmj.config import _SECTION_CLASSES
+    bad = {"bool": ["yes", 1, None], "float": [NAN, INF, "1", True, None, [1.0]], "str": [3, None, ["x"]],
+           "int": [1.5, True, "8", None], "int | None": [1.5, True, "8"], "tuple": ["1,2,3", [1, 2], [NAN, 0, 0]]}
+    for sec, cls in sorted(_SECTION_CLASSES.items()):
+        for f in fields(cls):
+            if f.init:
+                for v in bad.get(f.type, []):
+                    yield sec, f.name, v
+
+
+@pytest.mark.parametrize("sec, key, value", list(_typed_fields()))
+def test_every_field_rejects_the_wrong_type(sec, key, value):
+    """Each field (also ones added later) rejects values of the wrong type or NaN/inf."""
+    with pytest.raises(ConfigError) as ei:
+        config_from_dict({sec: {key: value}})
+    assert ei.value.field == f"{sec}.{key}" and ei.value.fix, str(ei.value)
+
+
 def test_config_root_must_be_a_table():
     with pytest.raises(ConfigError, match=r"^config: must be a table"):
         config_from_dict([("geometry", {})])

@@ -140,6 +140,7 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
             part += 1
         rrd_name = f"run.part{part}.rrd"
     else:
+        Loading(cfg)  # a bad gait file fails here, before the results folder exists
         out = prepare_results_dir(out_dir, force=force)
         write_text_atomic(out / "config.toml", cfg.to_toml())
         versions = environment_versions()
@@ -243,6 +244,7 @@ def compare(cfg: RunConfig, out_dir, models=("goenka-booker", "modified"), force
     from ..simulate import Loading
     from .plots import plot_comparison
     from .summary import comparison_markdown, phase_table
+    Loading(cfg)  # a bad gait file fails here, before the results folder exists
     out = prepare_results_dir(out_dir, force=force)
     write_text_atomic(out / "config.toml", cfg.to_toml())
     jobs = []
