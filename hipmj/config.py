@@ -241,7 +241,11 @@ class Integrator:
     warm_start: each stage's film solve starts from that stage's last pressure field
     (false: a cold full-multigrid solve at every stage, the naive reference).
     reuse_jacobian: massless mode keeps dF/d(de/dt) between stages with Broyden updates
-    (false: a fresh finite-difference Jacobian at every stage)."""
+    (false: a fresh finite-difference Jacobian at every stage).
+    force_reuse (inertial mode): solve the film at stages 0 and 4 of each step only and
+    predict the force at the other four from a Broyden-updated Jacobian; a step whose
+    stage-4 prediction misses the solved force by more than reuse_rtol (relative to the
+    larger of |F| and the load) is rejected and retried smaller."""
     atol_position_m: float = 1e-9
     atol_velocity_mps: float = 1e-4
     rtol: float = 0.0
@@ -255,10 +259,12 @@ class Integrator:
     film_tol: float = 1e-6
     warm_start: bool = True
     reuse_jacobian: bool = True
+    force_reuse: bool = False
+    reuse_rtol: float = 1e-3
 
     def __post_init__(self):
         for name in ("atol_position_m", "atol_velocity_mps", "h_initial_s", "h_min_s", "h_max_s",
-                     "rupture_hmin_m", "balance_rtol", "film_tol"):
+                     "rupture_hmin_m", "balance_rtol", "film_tol", "reuse_rtol"):
             _positive(f"integrator.{name}", getattr(self, name), "see the README's integrator section")
         _finite("integrator.rtol", self.rtol, "use 0", lo=0.0)
         _finite("integrator.step_cap", self.step_cap, "use 0.5 (0 disables the cap)", lo=0.0)

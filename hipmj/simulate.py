@@ -202,6 +202,9 @@ class DynamicsBase:
         self.hip.set_state(d["mj_state"])
 
 
+REUSE_PAUSE = 20   # steps with full solves at every stage after a failed force prediction
+
+
 class InertialDynamics(DynamicsBase):
     """The paper's M q'' = F (Eqs. 26-28) with accelerations from MuJoCo."""
 
@@ -217,19 +220,104 @@ class InertialDynamics(DynamicsBase):
         self._omega = np.zeros(3)
         self._load = np.zeros(3)
         self._k_est = 0.0
+        # accuracy-controlled force reuse (integrator.force_reuse): the film force
+        # F = fluid + friction is solved at stages 0 and 4 of a step and predicted at the
+        # others from a Broyden-updated Jacobian dF/d(e, de/dt) in scaled variables
+        self._J = None                  # (3, 6), N per scaled unit
+        self._x0 = np.zeros(6)          # scaled state of the last full solve
+        self._F0 = np.zeros(3)
+        self._T0 = np.zeros(3)          # friction torque there
+        self._xs = np.zeros(6)
+        self._stage0_key = None         # (t, y) of the last stage-0 solve: a retried step reuses it
+        self._prediction_failed = False
+        self._reuse_off = 0             # accepted steps left without reuse after a miss
+        self.predicted_stages = 0
+        self.reuse_failures = 0
 
     def atol(self):
         i = self.cfg.integrator
         return np.array([i.atol_position_m] * 3 + [i.atol_velocity_mps] * 3)
+
+    def _scaled(self, e, v, out):
+        c = self.cfg.geometry.c_m
+        tau = 1e-5  # s: the film's oscillation period scale
+        out[:3] = e
+        out[3:] = v
+        out[:3] /= c
+        out[3:] *= tau / c
+        return out
+
+    def _full(self, e, v):
+        r = self.film(self._t, e, v, self._omega, self._stage)
+        return r, r.force_N + r.friction_N
+
+    def _fd_jacobian(self, e, v, F):
+        """Finite-difference dF/d(x scaled), 6 extra solves (start and after repeated misses)."""
+        c = self.cfg.geometry.c_m
+        tau = 1e-5
+        J = np.empty((3, 6))
+        d = 1e-4 * max(self.last_film.hmin_m, 1e-9) / c   # scaled step
+        for k in range(6):
+            ep, vp = e.copy(), v.copy()
+            if k < 3:
+                ep[k] += d * c
+            else:
+                vp[k - 3] += d * c / tau
+            _, Fk = self._full(ep, vp)
+            J[:, k] = (Fk - F) / d
+        self._J = J
 
     def control_callback(self, model, data):
         """MuJoCo control callback: the film for the current stage -> xfrc_applied."""
         hip = self.hip
         e = hip._qpos_t
         v = hip._qvel_t
-        r = self.film(self._t, e, v, self._omega, self._stage)
-        hip._xfrc_head[:3] = r.force_N + r.friction_N + self._load
-        hip._xfrc_head[3:] = r.friction_torque_Nm
+        it = self.cfg.integrator
+        st = self._stage
+        if st == 0 and self._reuse_off > 0 and (self._t, tuple(e), tuple(v)) != self._stage0_key:
+            self._reuse_off -= 1   # counts accepted steps since the last failed prediction
+        if not it.force_reuse or self._reuse_off > 0:
+            if st == 0:
+                self._stage0_key = (self._t, tuple(e), tuple(v))
+            self._J = None if it.force_reuse else self._J   # re-initialised when reuse resumes
+            r = self.film(self._t, e, v, self._omega, st)
+            hip._xfrc_head[:3] = r.force_N + r.friction_N + self._load
+            hip._xfrc_head[3:] = r.friction_torque_Nm
+            return
+        xs = self._scaled(e, v, self._xs)
+        if st in (0, 4) or self._J is None:
+            key = (self._t, tuple(e), tuple(v))
+            if st == 0 and key == self._stage0_key:
+                F = self._F0            # the retry of a rejected step starts where it did
+            else:
+                if st == 4 and self._J is not None:
+                    Fpred = self._F0 + self._J @ (xs - self._x0)
+                r, F = self._full(e.copy(), v.copy())
+                if self._J is None:
+                    self._fd_jacobian(e.copy(), v.copy(), F)
+                else:
+                    dx = xs - self._x0
+                    n2 = float(dx @ dx)
+                    if n2 > 0.0:   # Broyden update from the previous full solve to this one
+                        self._J += np.outer((F - self._F0) - self._J @ dx, dx) / n2
+                    if st == 4:
+                        scale = max(float(np.linalg.norm(F)), float(np.linalg.norm(self._load)), 1e-9)
+                        if float(np.linalg.norm(F - Fpred)) > it.reuse_rtol * scale:
+                            # reject this step and redo it, and the next REUSE_PAUSE steps,
+                            # with a full solve at every stage
+                            self._prediction_failed = True
+                            self.reuse_failures += 1
+                            self._reuse_off = REUSE_PAUSE + 1
+                self._x0[:] = xs
+                self._F0[:] = F
+                self._T0[:] = r.friction_torque_Nm
+                if st == 0:
+                    self._stage0_key = key
+        else:
+            F = self._F0 + self._J @ (xs - self._x0)
+            self.predicted_stages += 1
+        hip._xfrc_head[:3] = F + self._load
+        hip._xfrc_head[3:] = self._T0
 
     def rhs(self, t, y, stage):
         if not np.isfinite(y).all():   # an earlier stage of this attempt failed
@@ -251,6 +339,12 @@ class InertialDynamics(DynamicsBase):
                 raise
             self.last_failure = ex
             self._dy[:] = np.nan   # makes the integrator reject and shrink the step
+            return self._dy
+        if self._prediction_failed:
+            # the force predicted at stage 4 missed the solved one: reject and shrink
+            self._prediction_failed = False
+            self.last_failure = SolverError(f"force reuse: prediction error above integrator.reuse_rtol at t = {t:.6f} s")
+            self._dy[:] = np.nan
             return self._dy
         r = self.last_film
         if stage == 0:
@@ -279,12 +373,22 @@ class InertialDynamics(DynamicsBase):
 
     def checkpoint_state(self):
         d = super().checkpoint_state()
-        d["k_est"] = self._k_est
+        key = self._stage0_key
+        d.update(k_est=self._k_est, reuse_J=np.zeros((0, 0)) if self._J is None else self._J.copy(),
+                 reuse_x0=self._x0.copy(), reuse_F0=self._F0.copy(), reuse_T0=self._T0.copy(),
+                 reuse_key=np.zeros(0) if key is None else np.array([key[0], *key[1], *key[2]]),
+                 reuse_counts=np.array([self.predicted_stages, self.reuse_failures, self._reuse_off]))
         return d
 
     def restore_state(self, d):
         super().restore_state(d)
         self._k_est = float(d["k_est"])
+        if "reuse_J" in d:
+            self._J = None if d["reuse_J"].size == 0 else np.array(d["reuse_J"])
+            self._x0[:], self._F0[:], self._T0[:] = d["reuse_x0"], d["reuse_F0"], d["reuse_T0"]
+            k = d["reuse_key"]
+            self._stage0_key = None if k.size == 0 else (float(k[0]), tuple(k[1:4]), tuple(k[4:7]))
+            self.predicted_stages, self.reuse_failures, self._reuse_off = (int(x) for x in d["reuse_counts"])
 
     def context(self):
         return installed_control_callback(self.control_callback)
@@ -671,5 +775,7 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
     if isinstance(dyn, MasslessDynamics):
         extra = dict(newton_iterations=dyn.newton_iterations, jacobian_refreshes=dyn.jacobian_refreshes,
                      balances_tightened=dyn.tightened)
+    elif isinstance(dyn, InertialDynamics):
+        extra = dict(predicted_stages=dyn.predicted_stages, reuse_failures=dyn.reuse_failures)
     return RunOutcome(status, message, t0, float(t), float(t_end), steps, integ.n_rejected,
                       dyn.film_solves, time.perf_counter() - wall0, np.array(y[:3]), records, extra)

@@ -87,7 +87,8 @@ def main(argv=None):
                "integrator.film_tol=1e-8"]
     levers_i = [("inertial naive: cold converged solve per stage", naive_i),
                 ("inertial + warm start", naive_i[:2] + naive_i[3:]),
-                ("inertial default (+ film_tol 1e-6)", naive_i[:2])]
+                ("inertial default (+ film_tol 1e-6)", naive_i[:2]),
+                ("inertial + force reuse (Broyden, stages 1-3, 5 predicted)", naive_i[:2] + ["integrator.force_reuse=true"])]
     rows = []
     profile_text = ""
     for mode, levers, span in (("massless", levers_m, args.massless_span), ("inertial", levers_i, args.inertial_span)):
@@ -142,9 +143,9 @@ def main(argv=None):
             out = simulate(cfg, t_end_s=1.1)
             md.append(f"| {m} | {time.perf_counter() - t:.1f} | {out.film_solves} | {out.steps} | {out.status} |")
             print(md[-1], flush=True)
-        inert = [r for r in rows if r["mode"] == "inertial" and "default" in r["lever"]]
+        inert = [r for r in rows if r["mode"] == "inertial" and ("default" in r["lever"] or "reuse" in r["lever"])]
         for r in inert:
-            md.append(f"| inertial ({r['window']} rate x 1100 ms, estimate) | {r['wall_per_ms'] * 1100:.0f} | "
+            md.append(f"| {r['lever'].split(' (')[0]} ({r['window']} rate x 1100 ms, estimate) | {r['wall_per_ms'] * 1100:.0f} | "
                       f"{r['solves'] * 1.1:.0f} | {r['steps'] * 1.1:.0f} | estimate |")
     text = "\n".join(md)
     print("\n" + text)

@@ -81,7 +81,8 @@ def test_massless_constant_load_and_rotation_converges_to_steady_equilibrium():
     assert np.all(np.diff(d[len(d) // 2:]) < 0)
 
 
-def test_inertial_with_slide_damping_settles_at_steady_equilibrium(tmp_path):
+@pytest.mark.parametrize("reuse", [False, True])
+def test_inertial_with_slide_damping_settles_at_steady_equilibrium(tmp_path, reuse):
     """The paper's inertial mode (no squeeze), with viscous damping added to the head's
     slide joints in the MJCF, comes to rest where the steady solver balances the load."""
     xml = DEFAULT_MODEL_PATH.read_text()
@@ -93,7 +94,8 @@ def test_inertial_with_slide_damping_settles_at_steady_equilibrium(tmp_path):
     path.write_text(xml)
     W = 300.0 * A
     om = np.array([0.0, 0.0, 2.0])
-    cfg = cfg_for("dynamics.mode='inertial'", "film.squeeze=false", "initial.e_um=[-17,17,1]")
+    cfg = cfg_for("dynamics.mode='inertial'", "film.squeeze=false", "initial.e_um=[-17,17,1]",
+                  f"integrator.force_reuse={'true' if reuse else 'false'}")
     eq = steady_equilibrium(FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver), W, om)
     out = simulate(cfg, loading=ConstantLoading(W, om), t_end_s=0.022, model_path=path)
     assert out.status == "completed", out.message
@@ -104,6 +106,9 @@ def test_inertial_with_slide_damping_settles_at_steady_equilibrium(tmp_path):
     assert d[-1] < 1e-4
     speed = np.linalg.norm(r["v_mps"], axis=1)
     assert speed[-1] < 0.02 * speed.max()  # the transient has died out
+    if reuse:  # two film solves per step instead of six, once the Jacobian is built
+        assert out.film_solves < 0.45 * 6 * (out.steps + out.rejected)
+        assert out.extra["predicted_stages"] > 3 * out.steps
 
 
 def test_paper_setup_without_squeeze_ruptures_and_says_so():
