@@ -49,8 +49,10 @@ def test_interrupted_run_resumes_to_identical_results(reference_run, tmp_path, s
     proc.wait(timeout=120)
     if killed and sig == signal.SIGTERM:
         s = json.loads((out / "summary.json").read_text())
-        assert s["status"] == "interrupted", s
-        assert s["resumable"]
+        # a signal after the stepping loop lets the run finish normally
+        assert s["status"] in ("interrupted", "completed"), s
+        if s["status"] == "interrupted":
+            assert s["resumable"]
     if killed:
         r = subprocess.run(_hipmj("run", "--resume", str(out), "--no-progress"), capture_output=True, text=True)
         assert r.returncode == 0, r.stderr

@@ -122,14 +122,18 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
     """Run `cfg` and write its results folder; returns the summary dict. With `resume`, the
     folder's own config.toml and checkpoint continue an interrupted run (cfg ignored)."""
     from ..config import load_config
-    from ..simulate import Loading, simulate
-    from .summary import phase_table
+    from ..simulate import Loading
     out = Path(out_dir)
     state = None
     if resume:
         if not (out / "config.toml").is_file():
             raise HipmjError(f"{out} is not a hipmj results folder (no config.toml): nothing to resume")
         cfg = load_config(str(out / "config.toml"))
+        done = out / "summary.json"
+        if done.is_file() and json.loads(done.read_text()).get("status") == "completed":
+            if (out / CHECKPOINT).exists():
+                (out / CHECKPOINT).unlink()
+            return json.loads(done.read_text())   # nothing left to do
         state = load_checkpoint(out)
         versions = json.loads((out / "versions.json").read_text())
         if versions.get("config_sha256_16") != config_hash(cfg):
@@ -147,7 +151,7 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
         versions["config_sha256_16"] = config_hash(cfg)
         write_json_atomic(out / "versions.json", versions)
         rrd_name = "run.rrd"
-    period = Loading(cfg).period_s
+    period = Loading(cfg).period_s   # (the gait file is small: reading it twice is cheap)
     t0 = cfg.run.t_start_s
     t1 = t_end_s if t_end_s is not None else (
         t0 + (cfg.run.duration_s if cfg.run.duration_s > 0 else cfg.run.cycles * period))
@@ -161,12 +165,19 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
                     label or cfg.film.velocity_model, progress, position)
     writer = SeriesWriter(out / "series.csv", resume_rows=int(state["n_records"]) if state is not None else None)
     write_json_atomic(out / "summary.json", dict(status="running", velocity_model=cfg.film.velocity_model))
+    # the handlers stay for the whole run: a signal after the stepping loop lets it finish
+    with StopOnSignal() as stop:
+        return _run_and_report(cfg, out, state, logger, bar, writer, stop, t0, t1, period)
+
+
+def _run_and_report(cfg, out, state, logger, bar, writer, stop, t0, t1, period):
+    from ..simulate import simulate
+    from .summary import phase_table
     try:
-        with StopOnSignal() as stop:
-            outcome = simulate(cfg, on_block=writer.append,
-                               on_field=(lambda t, p: logger.log_field(t, p)) if logger else None,
-                               progress=bar, t_end_s=t1, stop_flag=stop,
-                               on_checkpoint=lambda d: save_checkpoint(out, d), resume=state)
+        outcome = simulate(cfg, on_block=writer.append,
+                           on_field=(lambda t, p: logger.log_field(t, p)) if logger else None,
+                           progress=bar, t_end_s=t1, stop_flag=stop,
+                           on_checkpoint=lambda d: save_checkpoint(out, d), resume=state)
     finally:
         writer.close()
         bar.close()
@@ -176,8 +187,6 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
             logger.log_scalars_batch(series["time_s"], {
                 "hmin_um": series["hmin_um"], "pmax_MPa": series["pmax_MPa"], "friction_N": series["friction_N"]})
         logger.close()
-    if outcome.status == "completed" and (out / CHECKPOINT).exists():
-        (out / CHECKPOINT).unlink()
     n_cycles_done = int(np.floor((outcome.t_end_s - t0) / period + 1e-9))
     report_cycle = max(n_cycles_done - 1, 0)
     summary = dict(
@@ -187,7 +196,7 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
         steps=outcome.steps, rejected_steps=outcome.rejected, film_solves=outcome.film_solves,
         wall_s=outcome.wall_s, film_solves_per_simulated_s=outcome.film_solves / max(outcome.t_end_s - t0, 1e-12),
         e_final_um=(outcome.e_final_m * 1e6).tolist(), report_cycle_index=report_cycle,
-        resumable=(out / CHECKPOINT).exists() and outcome.status == "interrupted", **outcome.extra)
+        resumable=(out / CHECKPOINT).exists() and outcome.status != "completed", **outcome.extra)
     if len(series["time_s"]) > 1:
         tab = phase_table(series, period, report_cycle + int(round(t0 / period)))
         summary["phases"] = tab
@@ -195,6 +204,8 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
         summary["pmax_max_MPa"] = float(np.max(series["pmax_MPa"]))
         summary["resolution"] = film_resolution(series, cfg)
     write_json_atomic(out / "summary.json", summary)
+    if outcome.status == "completed" and (out / CHECKPOINT).exists():
+        (out / CHECKPOINT).unlink()   # after the summary: a crash in between leaves a resumable folder
     if cfg.output.plots and len(series["time_s"]) > 1:
         from .plots import plot_comparison
         plot_comparison({cfg.film.velocity_model: series}, period, report_cycle + int(round(t0 / period)), out)
