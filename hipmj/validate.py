@@ -31,6 +31,7 @@ from .errors import FilmRupture, HipmjError, SolverError
 from .film import FilmSolver, FilmState
 from .grid import cup_apex, minimum_film
 from .velocity import get_velocity_model
+from .reynolds.reference import quadrature
 
 GEOMETRY = Geometry()           # Rc = 14 mm, c = 30 um
 FLUID = Fluid()                 # mu = 0.5 Pa s
@@ -77,19 +78,6 @@ def load_for_D(D: float, omega: float = TABLE1_OMEGA) -> float:
 
 
 # ============================================================================ helpers
-def _trapz_weights(solver: FilmSolver) -> tuple[np.ndarray, np.ndarray]:
-    g = solver.grid
-    T, P = np.meshgrid(g.theta, g.phi, indexing="ij")
-    w = np.ones(g.shape)
-    w[0, :] *= 0.5
-    w[-1, :] *= 0.5
-    w[:, 0] *= 0.5
-    w[:, -1] *= 0.5
-    w *= g.dtheta[0] * g.dphi[0] * solver.geometry.Rc_m ** 2 * np.sin(T)
-    er = np.stack([np.sin(T) * np.cos(P), np.sin(T) * np.sin(P), np.cos(T)], -1)
-    return w, er
-
-
 def _newton(force_fn, W, e0, c, rtol=1e-6, max_iter=60):
     """Damped Newton for force_fn(e) + W = 0 inside the clearance (used for the
     half-Sommerfeld film, whose force steady_equilibrium cannot see). Returns e."""
@@ -178,7 +166,7 @@ def table1_sweep(Ds, n: int, setup: str = "z", cavitation: str = "reynolds",
     path = [d for d in path if d <= max(D_start, max(targets))]
     wts = er = None
     if hs:
-        wts, er = _trapz_weights(solver)
+        wts, er = quadrature(solver)
 
     def hs_force(e):
         r = solver.solve(FilmState(e, np.zeros(3), w_vec), warm=True)

@@ -16,6 +16,7 @@ import platform
 import time
 
 import numpy as np
+
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
@@ -23,6 +24,7 @@ from hipmj.config import GridSpec, SolverOptions
 from hipmj.errors import SolverError
 from hipmj.film import FilmSolver, FilmState
 from hipmj.grid import cup_apex
+from hipmj.reynolds.reference import linear_system
 
 C = 30e-6
 BETA = np.pi / 4
@@ -50,25 +52,8 @@ def best_of(fn, repeats=3):
 
 
 def sparse_system(s):
-    """Finest-level A (rim rows identity) and f0 from the solver's assembled coefficients."""
-    ni, nj = s.grid.shape
-    N = ni * nj
-    aE, aW, aN, aS = (a[:N] for a in (s.aE, s.aW, s.aN, s.aS))
-    idx = np.arange(N).reshape(ni, nj)
-    inner = np.zeros((ni, nj), bool)
-    inner[1:-1, 1:-1] = True
-    k = idx[inner]
-    b = idx[~inner]
-    rows = np.concatenate([k, k, k, k, k, b])
-    cols = np.concatenate([k, k + nj, k - nj, k + 1, k - 1, b])
-    vals = np.concatenate([aE[k] + aW[k] + aN[k] + aS[k], -aE[k], -aW[k], -aN[k], -aS[k], np.ones(b.size)])
-    A = sp.csr_matrix((vals, (rows, cols)), shape=(N, N))
-    f = s.f0[:N].copy()
-    f[~inner.ravel()] = 0.0
-    # scale rows to O(1) so that the AMG / direct solvers see a well-scaled matrix
-    d = A.diagonal()
-    D = sp.diags(1.0 / d)
-    return (D @ A).tocsr(), f / d
+    """Finest-level linear system, rows scaled to O(1) for the AMG / direct solvers."""
+    return linear_system(s, scaled=True)
 
 
 def bench_case(n, eps, gs_rate128=None):

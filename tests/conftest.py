@@ -3,6 +3,7 @@ discretisation (coefficients, sparse matrix, custom right-hand sides)."""
 from __future__ import annotations
 
 import numpy as np
+
 import pytest
 import scipy.sparse as sp
 
@@ -10,6 +11,7 @@ from hipmj.config import Fluid, Geometry, GridSpec, SolverOptions
 from hipmj.film import FilmSolver, FilmState
 from hipmj.grid import cup_apex
 from hipmj.reynolds import kernels as K
+from hipmj.reynolds.reference import linear_system, pressure_force
 
 BETA = np.pi / 4
 RC = Geometry().Rc_m
@@ -73,36 +75,12 @@ def mg_solve_custom(solver, f_fine, tol=1e-10, fmg=False, cav=None):
 
 def sparse_matrix(solver):
     """Finest-level A (rim rows = identity) as a CSR matrix, and f0 with zero rim."""
-    g = solver.grid
-    ni, nj = g.shape
-    N = ni * nj
-    aE, aW, aN, aS = (a[:N] for a in (solver.aE, solver.aW, solver.aN, solver.aS))
-    idx = np.arange(N).reshape(ni, nj)
-    inner = np.zeros((ni, nj), bool)
-    inner[1:-1, 1:-1] = True
-    k = idx[inner]
-    rows = [k, k, k, k, k, idx[~inner]]
-    cols = [k, k + nj, k - nj, k + 1, k - 1, idx[~inner]]
-    vals = [aE[k] + aW[k] + aN[k] + aS[k], -aE[k], -aW[k], -aN[k], -aS[k], np.ones((~inner).sum())]
-    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(N, N))
-    f = solver.f0[:N].copy()
-    f[~inner.ravel()] = 0.0
-    return A, f
+    return linear_system(solver)
 
 
 def force_of(p, solver):
     """Pressure force -Rc^2 int p e_r sin t dt dp (trapezoid) of an arbitrary field p."""
-    g = solver.grid
-    th, ph = g.theta, g.phi
-    T, P = np.meshgrid(th, ph, indexing="ij")
-    w = np.ones(g.shape)
-    w[0, :] *= 0.5
-    w[-1, :] *= 0.5
-    w[:, 0] *= 0.5
-    w[:, -1] *= 0.5
-    w *= g.dtheta[0] * g.dphi[0] * solver.geometry.Rc_m ** 2 * np.sin(T)
-    er = np.stack([np.sin(T) * np.cos(P), np.sin(T) * np.sin(P), np.cos(T)], -1)
-    return -np.einsum("ij,ijk->k", w * p, er)
+    return pressure_force(p, solver)
 
 
 def observed_orders(errors):
