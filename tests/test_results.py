@@ -98,3 +98,84 @@ def test_rerun_recording_holds_the_logged_entities(tmp_path):
     assert rows[[k for k in rows if k.lstrip("/") == "series/hmin_um"][0]] == n
     # a field every 5 ms over 20 ms: t = 0, 5, 10, 15 (and 20) ms
     assert 4 <= rows[[k for k in rows if k.lstrip("/") == "film/pressure_MPa"][0]] <= 5
+
+
+def test_disk_full_stops_cleanly_with_what_was_written(tmp_path, monkeypatch):
+    """A write failure (disk full) on the series stops the run as 'output-failed'; the rows
+    written before it stay readable, nothing is NaN."""
+    import errno
+    from hipmj.output import series as S
+    calls = {"n": 0}
+
+    # make the file object's write fail from the second block on
+    orig_init = S.SeriesWriter.__init__
+
+    def init(self, *a, **k):
+        orig_init(self, *a, **k)
+        f = self._f
+
+        class Full:
+            def __init__(self, f):
+                self.f = f
+
+            def write(self, text):
+                calls["n"] += 1
+                if calls["n"] >= 2:   # the second block finds the disk full
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                return self.f.write(text)
+
+            def __getattr__(self, name):
+                return getattr(self.f, name)
+
+        self._f = Full(f)
+
+    monkeypatch.setattr(S.SeriesWriter, "__init__", init)
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "output.rerun=false", "output.plots=false"))
+    from hipmj.output import results as R
+    s = R.run_to_folder(cfg, tmp_path / "r", progress=False, t_end_s=1.0)
+    assert s["status"] == "output-failed"
+    assert "No space left" in s["message"]
+    series = read_series(tmp_path / "r" / "series.csv")
+    assert len(series["time_s"]) == 100          # the first block, complete
+    assert np.all(np.isfinite(series["hmin_um"]))
+    assert s["t_end_s"] < 1.0
+
+
+def test_solver_failures_are_retried_smaller_then_reported(monkeypatch):
+    """Fault injection into the film solver: a single failed solve inside a step makes the
+    integrator reject and retry that step smaller (the run completes); a solver that keeps
+    failing stops the run cleanly as 'solver-failed' with the time, keeping every record
+    computed before."""
+    from hipmj.errors import SolverError
+    from hipmj.film import FilmSolver
+    real = FilmSolver.solve
+    calls = {"n": 0, "fail": set(), "from": 10 ** 9}
+
+    def solve(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] in calls["fail"] or calls["n"] >= calls["from"]:
+            raise SolverError("injected non-convergence", cycles=1, residual=1.0)
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(FilmSolver, "solve", solve)
+    base = ("grid.n_theta=32", "grid.n_phi=32", "initial.mode='given'", "initial.frame='grid'",
+            "initial.e_um=[-15,15,0]")
+    cfg = load_config(overrides=base)
+    clean = simulate(cfg, t_end_s=0.05)
+    n_clean = calls["n"]
+    assert clean.status == "completed" and clean.rejected == 0
+    # one failed stage in the middle of the run: the warm solve, its cold retry and both
+    # again at the tight tolerance fail (4 calls), then the solver works again
+    calls.update(n=0, fail=set(range(n_clean // 2 + 1, n_clean // 2 + 5)))
+    once = simulate(cfg, t_end_s=0.05)
+    assert once.status == "completed"
+    assert once.rejected >= 1
+    np.testing.assert_allclose(once.records["e_m"][-1], clean.records["e_m"][-1], rtol=0, atol=2e-9)
+    # a solver that never recovers
+    calls.update(n=0, fail=set(), **{"from": n_clean // 2})
+    dead = simulate(cfg, t_end_s=0.05)
+    assert dead.status == "solver-failed"
+    assert "t = " in dead.message
+    assert 0 < len(dead.records) < len(clean.records)
+    assert np.all(np.isfinite(dead.records["hmin_m"]))
+    np.testing.assert_array_equal(dead.records["e_m"], clean.records["e_m"][: len(dead.records)])
