@@ -259,7 +259,7 @@ class Integrator:
     film_tol: float = 1e-6
     warm_start: bool = True
     reuse_jacobian: bool = True
-    force_reuse: bool = False
+    force_reuse: bool = True
     reuse_rtol: float = 1e-3
 
     def __post_init__(self):

@@ -84,11 +84,11 @@ def main(argv=None):
                 ("+ Broyden Jacobian reuse", naive_m[3:]),
                 ("+ h <= 5 ms (= default)", [])]
     naive_i = ["dynamics.mode='inertial'", "film.squeeze=false", "integrator.warm_start=false",
-               "integrator.film_tol=1e-8"]
+               "integrator.film_tol=1e-8", "integrator.force_reuse=false"]
     levers_i = [("inertial naive: cold converged solve per stage", naive_i),
                 ("inertial + warm start", naive_i[:2] + naive_i[3:]),
-                ("inertial default (+ film_tol 1e-6)", naive_i[:2]),
-                ("inertial + force reuse (Broyden, stages 1-3, 5 predicted)", naive_i[:2] + ["integrator.force_reuse=true"])]
+                ("inertial + film_tol 1e-6", naive_i[:2] + naive_i[4:]),
+                ("inertial + force reuse (Broyden, 4 of 6 stages predicted; = default)", naive_i[:2])]
     rows = []
     profile_text = ""
     for mode, levers, span in (("massless", levers_m, args.massless_span), ("inertial", levers_i, args.inertial_span)):
@@ -133,7 +133,7 @@ def main(argv=None):
     md += ["", "Deviations: largest difference from the naive row of the same window, relative to the "
            "reference's range (hmin, pmax, friction) or to |e| (e).", "",
            f"Peak memory (max RSS of this process): {peak_mb:.0f} MB", "",
-           "Profile of the default massless heel-strike window (cumulative share, top 8):", "", profile_text]
+           "Profile of the default massless heel-strike window (share of run time spent in each function itself, top 8):", "", profile_text]
     if args.full_cycle:
         md += ["", "## One walking cycle, default massless mode", "",
                "| velocity model | wall s | film solves | steps | status |", "|---|---|---|---|---|"]
@@ -143,7 +143,7 @@ def main(argv=None):
             out = simulate(cfg, t_end_s=1.1)
             md.append(f"| {m} | {time.perf_counter() - t:.1f} | {out.film_solves} | {out.steps} | {out.status} |")
             print(md[-1], flush=True)
-        inert = [r for r in rows if r["mode"] == "inertial" and ("default" in r["lever"] or "reuse" in r["lever"])]
+        inert = [r for r in rows if r["mode"] == "inertial" and ("film_tol" in r["lever"] or "reuse" in r["lever"])]
         for r in inert:
             md.append(f"| {r['lever'].split(' (')[0]} ({r['window']} rate x 1100 ms, estimate) | {r['wall_per_ms'] * 1100:.0f} | "
                       f"{r['solves'] * 1.1:.0f} | {r['steps'] * 1.1:.0f} | estimate |")
