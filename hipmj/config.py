@@ -245,7 +245,8 @@ class Integrator:
     force_reuse (inertial mode): solve the film at stages 0 and 4 of each step only and
     predict the force at the other four from a Broyden-updated Jacobian; a step whose
     stage-4 prediction misses the solved force by more than reuse_rtol (relative to the
-    larger of |F| and the load) is rejected and retried smaller."""
+    larger of |F| and the load) is rejected and retried, and the next 20 steps solve the film
+    at every stage."""
     atol_position_m: float = 1e-9
     atol_velocity_mps: float = 1e-4
     rtol: float = 0.0
