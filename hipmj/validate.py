@@ -483,12 +483,17 @@ def comparison_section(compare_dir) -> tuple[str, dict]:
     claims = []
 
     def claim(text, holds, detail):
+        if isinstance(holds, str):   # "equal": the models differ by less than 1 %
+            claims.append({"claim": text, "holds": holds, "detail": detail})
+            return
         ok = None if (holds is None or (isinstance(holds, float) and math.isnan(holds))) else bool(holds)
         claims.append({"claim": text, "holds": ok, "detail": detail})
 
     def cmp(a, b, op):
         if not (math.isfinite(a) and math.isfinite(b)):
             return None
+        if abs(a - b) <= 0.01 * max(abs(a), abs(b)):
+            return "equal"   # within 1 %: below what one run's numerics can tell apart
         return a > b if op == ">" else a < b
 
     claim("friction higher with modified terms (cycle mean)",
@@ -514,7 +519,8 @@ def comparison_section(compare_dir) -> tuple[str, dict]:
           (0.04 <= hm <= 0.09) if math.isfinite(hm) else None, f"smallest {hm:.4g} um")
     lines += ["", "| claim of the paper | holds? | numbers |", "|---|---|---|"]
     for c_ in claims:
-        h = {True: "holds", False: "does not hold", None: "not decidable (no data)"}[c_["holds"]]
+        h = {True: "holds", False: "does not hold", None: "not decidable (no data)",
+             "equal": "no difference (the models agree within 1 %)"}[c_["holds"]]
         lines.append(f"| {c_['claim']} | {h} | {c_['detail']} |")
     cov = min(M["cycle"]["covered"], G["cycle"]["covered"])
     if cov < 0.999:
