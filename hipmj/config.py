@@ -275,6 +275,38 @@ class Integrator:
             raise ConfigError("integrator.h_initial_s", "needs h_min_s <= h_initial_s <= h_max_s", "e.g. 1e-12, 1e-6, 2e-3")
 
 
+CONTACT_MODELS = ("none", "asperity")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """What happens when the gap closes. 'none' (default): a film thinner than
+    integrator.rupture_hmin_m stops the run as a rupture. 'asperity': a simple documented
+    asperity-contact model lets the run continue: where the rigid gap h = c - e.e_r is below
+    the combined roughness sigma_m, the surfaces carry a contact pressure
+    p_c = stiffness_Pa * ((sigma_m - h)/sigma_m)^exponent and a Coulomb friction
+    friction * p_c against the sliding direction, and the Reynolds equation sees the film
+    max(h, film_floor * sigma_m). Not calibrated against a rough-surface model: a
+    penalty law for carrying on past contact, nothing more."""
+    model: str = "none"
+    sigma_m: float = 20e-9
+    stiffness_Pa: float = 100e6
+    exponent: float = 1.5
+    friction: float = 0.1
+    film_floor: float = 0.05
+
+    def __post_init__(self):
+        if not isinstance(self.model, str) or self.model not in CONTACT_MODELS:
+            raise ConfigError("contact.model", f"unknown contact model {self.model!r}", f"choose one of {CONTACT_MODELS}")
+        for name, fix in (("sigma_m", "combined RMS roughness in metres, e.g. 20e-9"),
+                          ("stiffness_Pa", "contact pressure at zero gap in Pa, e.g. 100e6"),
+                          ("exponent", "e.g. 1.5"), ("film_floor", "a fraction of sigma_m, e.g. 0.05")):
+            _positive(f"contact.{name}", getattr(self, name), fix)
+        _finite("contact.friction", self.friction, "a boundary friction coefficient, e.g. 0.1", lo=0.0)
+        if self.film_floor > 1.0:
+            raise ConfigError("contact.film_floor", f"must be <= 1 (a fraction of sigma_m), got {self.film_floor!r}", "e.g. 0.05")
+
+
 @dataclass(frozen=True)
 class Gait:
     """Gait table: '' = the bundled reconstructed normal-walking cycle."""
@@ -368,6 +400,7 @@ class RunConfig:
     initial: Initial = Initial()
     run: Run = Run()
     output: Output = Output()
+    contact: Contact = Contact()
 
     def __post_init__(self):
         for f in fields(self):
@@ -450,7 +483,7 @@ def _toml_value(v) -> str:
 _SECTIONS = {f.name: f.type for f in fields(RunConfig)}
 _SECTION_CLASSES = {"geometry": Geometry, "fluid": Fluid, "grid": GridSpec, "solver": SolverOptions,
                     "film": FilmOptions, "dynamics": Dynamics, "integrator": Integrator, "gait": Gait,
-                    "cup": Cup, "initial": Initial, "run": Run, "output": Output}
+                    "cup": Cup, "initial": Initial, "run": Run, "output": Output, "contact": Contact}
 
 #: The paper's experiment (Section 2.5) with trustworthy numerics: inertial Cash-Karp,
 #: no squeeze term, the paper's e0/v0 (anatomical frame, see README), error control tight

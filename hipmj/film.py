@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Fluid, Geometry, GridSpec, SolverOptions
+from .config import Contact, Fluid, Geometry, GridSpec, SolverOptions
 from .errors import ConfigError, FilmRupture, SolverError
 from .grid import CupGrid, minimum_film
 from .reynolds import kernels as K
@@ -50,6 +50,14 @@ class FilmResult:
     residual: float                # relative complementarity residual reached
     work_units: float              # relaxation work in finest-grid sweeps
     wall_s: float
+    contact_force_N: np.ndarray = None     # asperity contact (normal) force on the head, grid frame
+    contact_friction_N: np.ndarray = None  # asperity (Coulomb) friction on the head, grid frame
+    contact_fraction: float = 0.0          # share of the cup's nodes in asperity contact
+
+    @property
+    def total_N(self) -> np.ndarray:
+        """Everything the lubricated contact exerts on the head: pressure, shear, asperities (N)."""
+        return self.force_N + self.friction_N + self.contact_force_N + self.contact_friction_N
 
     @property
     def cavitated(self) -> np.ndarray:
@@ -69,8 +77,12 @@ class FilmSolver:
 
     def __init__(self, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),
                  grid: GridSpec = GridSpec(), options: SolverOptions = SolverOptions(),
-                 velocity_model: str = "goenka-booker", squeeze: bool = False):
+                 velocity_model: str = "goenka-booker", squeeze: bool = False, contact: Contact = Contact()):
         self.geometry = geometry
+        self.contact = contact
+        self._contact_on = contact.model == "asperity"
+        self._hfloor = contact.film_floor * contact.sigma_m if self._contact_on else 0.0
+        self._contact_out = np.zeros(7)
         self.fluid = fluid
         self.gridspec = grid
         self.options = options
@@ -154,7 +166,11 @@ class FilmSolver:
         if not (np.all(np.isfinite(e)) and np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
             raise ConfigError("state", f"non-finite state e={e}, v={v}, omega={w}", "pass finite numbers")
         hmin, th_h, ph_h = minimum_film(c, e, g.beta_rad)
-        if hmin <= 0.0:
+        if self._contact_on:
+            if hmin < -10.0 * self.contact.sigma_m:
+                raise FilmRupture(f"the head penetrates the cup by {-hmin * 1e9:.3g} nm, beyond the asperity-contact "
+                                  f"model's range (10 sigma = {10e9 * self.contact.sigma_m:.3g} nm)", state=state)
+        elif hmin <= 0.0:
             raise FilmRupture(f"film rupture: |e| = {np.linalg.norm(e) * 1e6:.4f} um reaches the clearance "
                               f"c = {c * 1e6:.4f} um (hmin = {hmin * 1e6:.4g} um)", state=state)
         kern = self.velocity_model.kernel
@@ -165,7 +181,7 @@ class FilmSolver:
                           g.sin_theta, g.cos_theta, g.sin_theta_half, g.cos_theta_half,
                           g.sin_phi, g.cos_phi, g.sin_phi_half, g.cos_phi_half, g.dtheta, g.dphi,
                           Rc, c, mu, e, v, self.squeeze, self.ut_face, self.up_face,
-                          self.aE, self.aW, self.aN, self.aS, self.f0)
+                          self.aE, self.aW, self.aN, self.aS, self.f0, self._hfloor)
         # A right-hand side that is zero up to round-off (e.g. a concentric head, where
         # the wedge terms cancel exactly in exact arithmetic) has the exact solution p = 0;
         # "solving" the round-off noise to a relative tolerance is meaningless and the
@@ -204,7 +220,14 @@ class FilmSolver:
         nj0 = int(g.nj[0])
         K.film_integrals(int(g.ni[0]), nj0, g.sin_theta[: g.ni[0]], g.cos_theta[: g.ni[0]],
                          g.sin_phi[:nj0], g.cos_phi[:nj0], g.dtheta[0], g.dphi[0], Rc, c, mu, e,
-                         self.p[:n0], self.ut_node, self.up_node, out)
+                         self.p[:n0], self.ut_node, self.up_node, out, self._hfloor)
+        co = self._contact_out
+        if self._contact_on:
+            ct = self.contact
+            K.contact_integrals(int(g.ni[0]), nj0, g.sin_theta[: g.ni[0]], g.cos_theta[: g.ni[0]],
+                                g.sin_phi[:nj0], g.cos_phi[:nj0], g.dtheta[0], g.dphi[0], Rc, c, e,
+                                self.ut_node, self.up_node, ct.sigma_m, ct.stiffness_Pa, ct.exponent,
+                                ct.friction, co)
         if not np.all(np.isfinite(out)):
             self.has_solution = False
             raise SolverError(f"film solver produced non-finite forces at e = {e * 1e6} um, v = {v} m/s, "
@@ -217,7 +240,8 @@ class FilmSolver:
             pmax_Pa=float(out[9]), pmax_theta_rad=float(out[10] * g.dtheta[0]),
             pmax_phi_rad=float(g.beta_rad + out[11] * g.dphi[0]),
             cavitated_fraction=float(ncav / nint), cycles=int(cycles), residual=float(rel),
-            work_units=float(work), wall_s=time.perf_counter() - t0)
+            work_units=float(work), wall_s=time.perf_counter() - t0,
+            contact_force_N=co[0:3].copy(), contact_friction_N=co[3:6].copy(), contact_fraction=float(co[6]))
 
 
 def solve_film(state: FilmState, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),

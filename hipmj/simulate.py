@@ -122,6 +122,7 @@ class StageRecord:
     v: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fluid: np.ndarray = field(default_factory=lambda: np.zeros(3))
     friction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    contact: np.ndarray = field(default_factory=lambda: np.zeros(3))
     load: np.ndarray = field(default_factory=lambda: np.zeros(3))
     hmin: float = 0.0
     pmax: float = 0.0
@@ -177,6 +178,8 @@ class DynamicsBase:
         self._bank_ok[1:6] = False
 
     def rupture_check(self, t, r: FilmResult, e):
+        if self.cfg.contact.model != "none":
+            return   # the asperities carry the load; the film solver stops deeper penetration
         if r.hmin_m < self.cfg.integrator.rupture_hmin_m:
             raise FilmRupture(f"film rupture at t = {t:.6f} s: hmin = {r.hmin_m * 1e9:.3f} nm < "
                               f"integrator.rupture_hmin_m = {self.cfg.integrator.rupture_hmin_m * 1e9:.3g} nm, "
@@ -249,7 +252,7 @@ class InertialDynamics(DynamicsBase):
 
     def _full(self, e, v):
         r = self.film(self._t, e, v, self._omega, self._stage)
-        return r, r.force_N + r.friction_N
+        return r, r.total_N
 
     def _fd_jacobian(self, e, v, F):
         """Finite-difference dF/d(x scaled), 6 extra solves (start and after repeated misses)."""
@@ -281,7 +284,7 @@ class InertialDynamics(DynamicsBase):
                 self._stage0_key = (self._t, tuple(e), tuple(v))
             self._J = None if it.force_reuse else self._J   # re-initialised when reuse resumes
             r = self.film(self._t, e, v, self._omega, st)
-            hip._xfrc_head[:3] = r.force_N + r.friction_N + self._load
+            hip._xfrc_head[:3] = r.total_N + self._load
             hip._xfrc_head[3:] = r.friction_torque_Nm
             return
         xs = self._scaled(e, v, self._xs)
@@ -354,10 +357,11 @@ class InertialDynamics(DynamicsBase):
             rec.e[:] = y[:3]
             rec.v[:] = y[3:]
             rec.fluid[:] = r.force_N
-            rec.friction[:] = r.friction_N
+            rec.friction[:] = r.friction_N + r.contact_friction_N
+            rec.contact[:] = r.contact_force_N
             rec.load[:] = self._load
             rec.hmin, rec.pmax, rec.cycles = r.hmin_m, r.pmax_Pa, r.cycles
-            self._k_est = float(np.linalg.norm(r.force_N)) / r.hmin_m
+            self._k_est = float(np.linalg.norm(r.force_N)) / max(r.hmin_m, self.solver._hfloor, 1e-12)
         self._dy[:3] = y[3:]
         self._dy[3:] = hip._qacc_t
         return self._dy
@@ -417,7 +421,7 @@ class MasslessDynamics(DynamicsBase):
 
     def _force(self, t, e, v, omega, stage, f_ext):
         r = self.film(t, e, v, omega, stage)
-        return r.force_N + r.friction_N + f_ext, r
+        return r.total_N + f_ext, r
 
     def _jacobian(self, t, e, v, omega, stage, f_ext, R0):
         c = self.cfg.geometry
@@ -533,7 +537,7 @@ class MasslessDynamics(DynamicsBase):
         hip.set_rotation(self.loading.quaternion(t), omega)
         hip._qpos_t[:] = e
         hip._qvel_t[:] = v
-        hip._xfrc_head[:3] = r.force_N + r.friction_N + load
+        hip._xfrc_head[:3] = r.total_N + load
         hip._xfrc_head[3:] = r.friction_torque_Nm
         hip.data.time = t
         return v, r, load
@@ -557,7 +561,8 @@ class MasslessDynamics(DynamicsBase):
             rec.e[:] = y
             rec.v[:] = v
             rec.fluid[:] = r.force_N
-            rec.friction[:] = r.friction_N
+            rec.friction[:] = r.friction_N + r.contact_friction_N
+            rec.contact[:] = r.contact_force_N
             rec.load[:] = load
             rec.hmin, rec.pmax, rec.cycles = r.hmin_m, r.pmax_Pa, r.cycles
         self._dy[:] = v
@@ -619,7 +624,7 @@ def build(cfg: RunConfig, model_path=None, loading=None):
     loading = Loading(cfg) if loading is None else loading
     from dataclasses import replace as _replace
     solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, _replace(cfg.solver, tol=cfg.integrator.film_tol),
-                        cfg.film.velocity_model, cfg.film.squeeze)
+                        cfg.film.velocity_model, cfg.film.squeeze, cfg.contact)
     g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
     hip = load_model(model_path, head_mass_kg=cfg.dynamics.head_mass_kg, gravity_grid=g_grid)
     dyn = DYNAMICS[cfg.dynamics.mode](cfg, loading, solver, hip)
@@ -700,6 +705,7 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
         b["v_mps"] = rec.v
         b["fluid_N"] = rec.fluid
         b["friction_N"] = rec.friction
+        b["contact_N"] = rec.contact
         b["load_N"] = rec.load
         b["hmin_m"] = rec.hmin
         b["pmax_Pa"] = rec.pmax

@@ -36,7 +36,7 @@ def _records(n, t0=0.0):
 def test_columns_and_unit_conversion():
     assert SERIES_COLUMNS[:4] == ["time_s", "e_x_um", "e_y_um", "e_z_um"]
     assert SERIES_COLUMNS[-5:] == ["hmin_um", "pmax_MPa", "step_s", "solver_cycles", "film_solves"]
-    assert len(SERIES_COLUMNS) == 22
+    assert len(SERIES_COLUMNS) == 25
     r = np.zeros(1, dtype=RECORD_DTYPE)[0]
     r["e_m"] = (1e-6, -2e-6, 0.0)
     r["friction_N"] = (3.0, 4.0, 0.0)

@@ -140,5 +140,5 @@ def test_massless_balance_holds_at_every_record():
     from hipmj.simulate import Loading
     L = Loading(cfg)
     mg = cfg.dynamics.head_mass_kg * L.to_grid(cfg.dynamics.gravity_anatomical_mps2)
-    res = r["fluid_N"] + r["friction_N"] + r["load_N"] + mg
+    res = r["fluid_N"] + r["friction_N"] + r["contact_N"] + r["load_N"] + mg
     assert np.max(np.linalg.norm(res, axis=1) / np.linalg.norm(r["load_N"], axis=1)) < 2 * cfg.integrator.balance_rtol

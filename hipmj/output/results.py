@@ -223,7 +223,7 @@ def film_resolution(series: dict, cfg: RunConfig) -> dict:
     h = np.asarray(series["hmin_um"]) * 1e-6
     e = np.linalg.norm(np.stack([series[f"e_{k}_um"] for k in "xyz"], axis=1), axis=1) * 1e-6
     k = int(np.argmin(h))
-    width = float(np.sqrt(2.0 * h[k] / max(e[k], 1e-30)))
+    width = float(np.sqrt(2.0 * max(h[k], 0.0) / max(e[k], 1e-30)))   # h <= 0: asperity contact
     cells = width / (np.pi / cfg.grid.n_theta)
     ok = cells >= RESOLVED_CELLS
     need = int(2 ** np.ceil(np.log2(cfg.grid.n_theta * RESOLVED_CELLS / max(cells, 1e-9))))

@@ -48,6 +48,7 @@ SERIES_COLUMNS: list[str] = [
     "friction_x_N", "friction_y_N", "friction_z_N",
     "friction_N",
     "load_x_N", "load_y_N", "load_z_N",
+    "contact_x_N", "contact_y_N", "contact_z_N",
     "hmin_um", "pmax_MPa", "step_s", "solver_cycles", "film_solves",
 ]
 
@@ -58,7 +59,8 @@ RECORD_DTYPE = np.dtype([
     ("e_m", np.float64, (3,)),         # eccentricity (head centre - cup centre), grid frame
     ("v_mps", np.float64, (3,)),       # head-centre velocity, grid frame
     ("fluid_N", np.float64, (3,)),     # pressure force on the head, grid frame
-    ("friction_N", np.float64, (3,)),  # shear force on the head, grid frame
+    ("friction_N", np.float64, (3,)),  # shear (+ asperity) friction on the head, grid frame
+    ("contact_N", np.float64, (3,)),   # asperity contact normal force on the head, grid frame
     ("load_N", np.float64, (3,)),      # physiological load, grid frame
     ("hmin_m", np.float64),
     ("pmax_Pa", np.float64),
@@ -87,6 +89,7 @@ def record_to_row(rec) -> list[float]:
     row += [float(x) for x in fr]
     row.append(math.sqrt(float(fr[0]) ** 2 + float(fr[1]) ** 2 + float(fr[2]) ** 2))
     row += [float(x) for x in ld]
+    row += [float(x) for x in np.asarray(rec["contact_N"], dtype=np.float64)]
     row.append(float(rec["hmin_m"]) / _UM)
     row.append(float(rec["pmax_Pa"]) / _MPA)
     row.append(float(rec["step_s"]))
@@ -223,7 +226,7 @@ def series_to_records(series: dict[str, np.ndarray]) -> np.ndarray:
     rec["time_s"] = series["time_s"]
     for field, prefix, unit, suffix in [
         ("e_m", "e", _UM, "um"), ("v_mps", "v", 1.0, "mps"), ("fluid_N", "fluid", 1.0, "N"),
-        ("friction_N", "friction", 1.0, "N"), ("load_N", "load", 1.0, "N"),
+        ("friction_N", "friction", 1.0, "N"), ("load_N", "load", 1.0, "N"), ("contact_N", "contact", 1.0, "N"),
     ]:
         for c, ax in enumerate("xyz"):
             rec[field][:, c] = series[f"{prefix}_{ax}_{suffix}"] * unit

@@ -31,8 +31,10 @@ from numba import njit
 @njit(cache=True)
 def assemble_levels(L, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, cph,
                     dth, dph, Rc, c, mu, e, v, squeeze, ut_face, up_face,
-                    aE, aW, aN, aS, f0):
-    """Coefficients and native right-hand side of every level (rows of rim nodes are zero)."""
+                    aE, aW, aN, aS, f0, hfloor):
+    """Coefficients and native right-hand side of every level (rows of rim nodes are zero).
+    hfloor: the film thickness the Reynolds equation sees is max(h, hfloor); 0 unless the
+    asperity-contact model is on (it then replaces the film where asperities touch)."""
     ex, ey, ez = e[0], e[1], e[2]
     vx, vy, vz = v[0], v[1], v[2]
     k12 = 1.0 / (12.0 * mu)
@@ -60,10 +62,10 @@ def assemble_levels(L, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, 
                 sE = sth[ot + i]
                 sW = sth[ot + i - 1]
                 # Eq. 15 at the four faces
-                hE = c - (ex * sE * cp[op + j] + ey * sE * sp[op + j] + ez * cth[ot + i])
-                hW = c - (ex * sW * cp[op + j] + ey * sW * sp[op + j] + ez * cth[ot + i - 1])
-                hN = c - (ex * s * cph[op + j] + ey * s * sph[op + j] + ez * ct[ot + i])
-                hS = c - (ex * s * cph[op + j - 1] + ey * s * sph[op + j - 1] + ez * ct[ot + i])
+                hE = max(c - (ex * sE * cp[op + j] + ey * sE * sp[op + j] + ez * cth[ot + i]), hfloor)
+                hW = max(c - (ex * sW * cp[op + j] + ey * sW * sp[op + j] + ez * cth[ot + i - 1]), hfloor)
+                hN = max(c - (ex * s * cph[op + j] + ey * s * sph[op + j] + ez * ct[ot + i]), hfloor)
+                hS = max(c - (ex * s * cph[op + j - 1] + ey * s * sph[op + j - 1] + ez * ct[ot + i]), hfloor)
                 aE[idx] = sE * hE * hE * hE * cdt
                 aW[idx] = sW * hW * hW * hW * cdt
                 aN[idx] = hN * hN * hN * cdp / s
@@ -393,7 +395,7 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
 
 # --------------------------------------------------------------------------- integrals
 @njit(cache=True)
-def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, out):
+def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, out, hfloor):
     """Force and friction on the head from the finest-level pressure p (Pa) and surface
     velocity (ut, up) (m/s) at the nodes, trapezoidal rule (second order).
 
@@ -436,7 +438,7 @@ def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, ou
             out[1] -= pij * ery * ws
             out[2] -= pij * erz * ws
             # shear stress on the head surface (Eqs. 17-18) times sin(theta)
-            h = c - (e[0] * erx + e[1] * ery + e[2] * erz)
+            h = max(c - (e[0] * erx + e[1] * ery + e[2] * erz), hfloor)
             if i == 0:
                 dpt = (-3.0 * p[idx] + 4.0 * p[idx + n_j] - p[idx + 2 * n_j]) / (2.0 * dt)
             elif i == n_i - 1:
@@ -468,3 +470,45 @@ def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, ou
     out[10] = imax
     out[11] = jmax
     out[12] = ncav
+
+
+@njit(cache=True)
+def contact_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, e, ut, up, sigma, stiffness, exponent,
+                      friction, out):
+    """Asperity contact where the gap h = c - e.e_r is below the combined roughness sigma:
+    contact pressure p_c = stiffness * ((sigma - h) / sigma)^exponent on the head, Coulomb
+    friction friction * p_c against the sliding velocity (ut, up). out[0:3] normal contact
+    force on the head (N), out[3:6] contact friction (N), out[6] share of the cup in contact."""
+    for k in range(7):
+        out[k] = 0.0
+    w0 = dt * dp * Rc * Rc
+    n_in = 0
+    for i in range(n_i):
+        wi = 0.5 if (i == 0 or i == n_i - 1) else 1.0
+        s = st[i]
+        cth = ct[i]
+        for j in range(n_j):
+            erx = s * cp[j]
+            ery = s * sp[j]
+            erz = cth
+            h = c - (e[0] * erx + e[1] * ery + e[2] * erz)
+            if h >= sigma:
+                continue
+            n_in += 1
+            wj = 0.5 if (j == 0 or j == n_j - 1) else 1.0
+            pc = stiffness * ((sigma - h) / sigma) ** exponent
+            w = wi * wj * w0 * s * pc
+            out[0] -= w * erx
+            out[1] -= w * ery
+            out[2] -= w * erz
+            idx = i * n_j + j
+            u = np.sqrt(ut[idx] * ut[idx] + up[idx] * up[idx])
+            if u > 0.0:
+                # tangential unit sliding direction from e_theta, e_phi components
+                tx = (ut[idx] * cth * cp[j] - up[idx] * sp[j]) / u
+                ty = (ut[idx] * cth * sp[j] + up[idx] * cp[j]) / u
+                tz = (-ut[idx] * s) / u
+                out[3] -= friction * w * tx
+                out[4] -= friction * w * ty
+                out[5] -= friction * w * tz
+    out[6] = n_in / (n_i * n_j)
