@@ -138,10 +138,14 @@ def cmd_compare(args) -> int:
     extra = [f"run.cycles={args.cycles}"] if args.cycles is not None else []
     extra += [f"dynamics.mode={json.dumps(args.dynamics)}"] if args.dynamics else []
     extra += [f"initial.mode={json.dumps(args.initial_state)}"] if args.initial_state else []
-    cfg = _load(args, extra)
-    out = args.out or ("results/compare" if args.preset == "default" else f"results/compare-{args.preset}")
-    res = compare(cfg, out, force=args.force, progress=not args.no_progress, parallel=not args.serial,
-                  t_end_s=args.until)
+    if args.resume:
+        out = args.resume
+        res = compare(None, out, progress=not args.no_progress, parallel=not args.serial, resume=True)
+    else:
+        cfg = _load(args, extra)
+        out = args.out or ("results/compare" if args.preset == "default" else f"results/compare-{args.preset}")
+        res = compare(cfg, out, force=args.force, progress=not args.no_progress, parallel=not args.serial,
+                      t_end_s=args.until)
     print(open(f"{out}/comparison.md").read())
     print(f"results in {out}/")
     return 0 if all(s.get("status") == "completed" for s in res["summaries"]) else 3
@@ -192,9 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-progress", action="store_true")
         if name == "compare":
             p.add_argument("--serial", action="store_true", help="run the models one after the other")
-        else:
-            p.add_argument("--resume", default=None, metavar="DIR",
-                           help="continue an interrupted run from its results folder's checkpoint")
+        p.add_argument("--resume", default=None, metavar="DIR",
+                       help="continue an interrupted run (or compare) from its results folder's checkpoints")
         p.set_defaults(func=fn)
     p = sub.add_parser("validate", help="the validation report: Table 1, asymptote, velocity figures, mesh study")
     p.add_argument("--out", default="results/validation", help="results folder")

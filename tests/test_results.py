@@ -179,3 +179,29 @@ def test_solver_failures_are_retried_smaller_then_reported(monkeypatch):
     assert 0 < len(dead.records) < len(clean.records)
     assert np.all(np.isfinite(dead.records["hmin_m"]))
     np.testing.assert_array_equal(dead.records["e_m"], clean.records["e_m"][: len(dead.records)])
+
+
+@pytest.mark.slow
+def test_interrupted_compare_resumes_to_identical_results(tmp_path):
+    """Ctrl-C/SIGTERM to a whole `hipmj compare` (both model processes), then
+    `hipmj compare --resume DIR`: the same comparison as an uninterrupted one."""
+    args = ["--preset", "paper", "--until", "0.003", "--set", "grid.n_theta=32", "--set", "grid.n_phi=32",
+            "--no-progress", "--set", "output.rerun=false"]
+    ref = tmp_path / "ref"
+    subprocess.run(_hipmj("compare", *args, "--out", str(ref)), capture_output=True)
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(_hipmj("compare", *args, "--out", str(out)), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    t0 = time.time()
+    while not (out / "modified" / "checkpoint.npz").exists() and proc.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.02)
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+    proc.wait(timeout=120)
+    r = subprocess.run(_hipmj("compare", "--resume", str(out), "--no-progress"), capture_output=True, text=True)
+    assert r.returncode in (0, 3), r.stderr     # 3: a model ruptured (the paper's set-up does)
+    for m in ("goenka-booker", "modified"):
+        assert (out / m / "series.csv").read_bytes() == (ref / m / "series.csv").read_bytes(), m
+    a = json.loads((out / "comparison.json").read_text())["phases"]
+    b = json.loads((ref / "comparison.json").read_text())["phases"]
+    assert a == b

@@ -66,6 +66,8 @@ class _Progress:
 
 
 CHECKPOINT = "checkpoint.npz"
+#: a run that ended with one of these is not resumed (it would end the same way again)
+FINAL_STATUSES = ("completed", "ruptured", "solver-failed")
 
 
 def save_checkpoint(out: Path, state: dict):
@@ -130,10 +132,10 @@ def run_to_folder(cfg: RunConfig | None, out_dir, force: bool = False, progress:
             raise HipmjError(f"{out} is not a hipmj results folder (no config.toml): nothing to resume")
         cfg = load_config(str(out / "config.toml"))
         done = out / "summary.json"
-        if done.is_file() and json.loads(done.read_text()).get("status") == "completed":
+        if done.is_file() and json.loads(done.read_text()).get("status") in FINAL_STATUSES:
             if (out / CHECKPOINT).exists():
                 (out / CHECKPOINT).unlink()
-            return json.loads(done.read_text())   # nothing left to do
+            return json.loads(done.read_text())   # nothing left to do: it ended for good
         state = load_checkpoint(out)
         versions = json.loads((out / "versions.json").read_text())
         if versions.get("config_sha256_16") != config_hash(cfg):
@@ -237,37 +239,60 @@ def film_resolution(series: dict, cfg: RunConfig) -> dict:
 
 
 def _worker(args):
-    cfg_dict, out_dir, force, label, position, t_end_s, progress = args
+    cfg_dict, out_dir, force, label, position, t_end_s, progress, resume = args
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    cfg = config_from_dict(cfg_dict)
     try:
+        if resume:
+            return run_to_folder(None, out_dir, progress=progress, label=label, position=position, resume=True)
+        cfg = config_from_dict(cfg_dict)
         return run_to_folder(cfg, out_dir, force=force, progress=progress, label=label, position=position,
                              t_end_s=t_end_s)
     except HipmjError as ex:
-        return {"status": "error", "message": str(ex), "velocity_model": cfg.film.velocity_model}
+        return {"status": "error", "message": str(ex), "velocity_model": label}
 
 
-def compare(cfg: RunConfig, out_dir, models=("goenka-booker", "modified"), force: bool = False,
-            progress: bool = True, parallel: bool = True, t_end_s: float | None = None) -> dict:
+def _run_jobs(jobs, parallel):
+    if parallel and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        # the workers stop on SIGINT/SIGTERM themselves (checkpoint); the parent waits for them
+        with StopOnSignal(), ctx.Pool(min(len(jobs), os.cpu_count() or 1)) as pool:
+            return pool.map(_worker, jobs)
+    return [_worker(j) for j in jobs]
+
+
+def compare(cfg: RunConfig | None, out_dir, models=("goenka-booker", "modified"), force: bool = False,
+            progress: bool = True, parallel: bool = True, t_end_s: float | None = None,
+            resume: bool = False) -> dict:
     """Both velocity models from the same initial state over the same time, side by side:
-    OUT/<model>/ (full run folders), OUT/comparison.md, comparison.json, the PNG plots."""
+    OUT/<model>/ (full run folders), OUT/comparison.md, comparison.json, the PNG plots.
+    resume: continue the interrupted model runs of an existing compare folder (cfg ignored)."""
     from dataclasses import replace as dc_replace
+    from ..config import load_config
+    from ..simulate import Loading
+    if resume:
+        out = Path(out_dir)
+        if not (out / "config.toml").is_file():
+            raise HipmjError(f"{out} is not a hipmj compare folder (no config.toml): nothing to resume")
+        cfg = load_config(str(out / "config.toml"))
+        if (out / "comparison.json").exists():
+            models = tuple(json.loads((out / "comparison.json").read_text())["models"])
+        jobs = [(None, str(out / m), False, m, k, None, progress, True) for k, m in enumerate(models)]
+    else:
+        Loading(cfg)  # a bad gait file fails here, before the results folder exists
+        out = prepare_results_dir(out_dir, force=force)
+        write_text_atomic(out / "config.toml", cfg.to_toml())
+        jobs = []
+        for k, m in enumerate(models):
+            c = dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=m))
+            jobs.append((_cfg_dict(c), str(out / m), True, m, k, t_end_s, progress, False))
+    return comparison_report(cfg, out, models, _run_jobs(jobs, parallel))
+
+
+def comparison_report(cfg: RunConfig, out: Path, models, summaries) -> dict:
+    """comparison.md/.json and the two-model plots from the model folders' series."""
     from ..simulate import Loading
     from .plots import plot_comparison
     from .summary import comparison_markdown, phase_table
-    Loading(cfg)  # a bad gait file fails here, before the results folder exists
-    out = prepare_results_dir(out_dir, force=force)
-    write_text_atomic(out / "config.toml", cfg.to_toml())
-    jobs = []
-    for k, m in enumerate(models):
-        c = dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=m))
-        jobs.append((_cfg_dict(c), str(out / m), True, m, k, t_end_s, progress))
-    if parallel and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
-        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        with ctx.Pool(min(len(jobs), os.cpu_count() or 1)) as pool:
-            summaries = pool.map(_worker, jobs)
-    else:
-        summaries = [_worker(j) for j in jobs]
     period = Loading(cfg).period_s
     series = {}
     for m, s in zip(models, summaries):
