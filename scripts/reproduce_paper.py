@@ -24,6 +24,9 @@ def main(argv=None) -> int:
                     help="existing `hipmj compare` results folder(s) for section 5 (repeatable); "
                          "default: run both comparisons now")
     ap.add_argument("--no-compare", action="store_true", help="skip section 5")
+    ap.add_argument("--paper-until", type=float, default=0.03,
+                    help="simulated end time of the paper-model comparison, s (its inertial steps of "
+                         "~5 us make four cycles take many hours; default 0.03)")
     ap.add_argument("--quick", action="store_true", help="coarse grids only")
     a = ap.parse_args(argv)
     from hipmj.validate import write_report
@@ -37,7 +40,8 @@ def main(argv=None) -> int:
         for preset, name in (("default", "compare-massless-squeeze"), ("paper", "compare-paper")):
             d = ROOT / "results" / name
             print(f"reproduce_paper: hipmj compare --preset {preset} -> {d}", file=sys.stderr, flush=True)
-            compare(load_config(preset=preset), d, force=True, progress=False)
+            compare(load_config(preset=preset), d, force=True, progress=False,
+                    t_end_s=a.paper_until if preset == "paper" else None)
             dirs.append(str(d))
     for d in dirs or []:
         if not (Path(d) / "comparison.json").exists():
