@@ -350,26 +350,10 @@ def _case_done(case: SweepCase, case_dir: Path) -> dict | None:
 
 
 def warm_numba(cases) -> float:
-    """Compile (or load from the cache) the numba kernels once, in this process, before
-    the workers start: one tiny run (16 x 16 grid, a few micro-steps) per velocity model
-    and dynamics mode used. Errors are ignored here (the case itself reports them)."""
-    from dataclasses import replace
-    from .config import GridSpec, SolverOptions
-    t = time.perf_counter()
-    seen = set()
-    for c in cases:
-        key = (c.cfg.film.velocity_model, c.cfg.dynamics.mode)
-        if key in seen:
-            continue
-        seen.add(key)
-        try:
-            from .simulate import simulate
-            cfg = replace(c.cfg, grid=GridSpec(16, 16, c.cfg.grid.beta_deg), solver=SolverOptions())
-            t0 = cfg.run.t_start_s
-            simulate(cfg, t_end_s=t0 + 3 * cfg.integrator.h_initial_s)
-        except Exception:  # noqa: BLE001
-            pass
-    return time.perf_counter() - t
+    """Compile the numba kernels once in this process before the workers start (see
+    hipmj.output.results.warm_numba)."""
+    from .output.results import warm_numba as _warm
+    return _warm([c.cfg for c in cases])
 
 
 # ============================================================================ the table

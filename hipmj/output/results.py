@@ -251,6 +251,29 @@ def _worker(args):
         return {"status": "error", "message": str(ex), "velocity_model": label}
 
 
+def warm_numba(cfgs) -> float:
+    """Compile (or load from numba's cache) the kernels once in this process before worker
+    processes fork: one tiny run (16 x 16 grid, three micro-steps) per velocity model and
+    dynamics mode used, so the workers neither compile twice nor race on the cache. Errors
+    are ignored here (the real run reports them). Returns the seconds it took."""
+    from dataclasses import replace
+    from ..config import GridSpec, SolverOptions
+    from ..simulate import simulate
+    t = time.perf_counter()
+    seen = set()
+    for cfg in cfgs:
+        key = (cfg.film.velocity_model, cfg.dynamics.mode, cfg.contact.model)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            small = replace(cfg, grid=GridSpec(16, 16, cfg.grid.beta_deg), solver=SolverOptions())
+            simulate(small, t_end_s=small.run.t_start_s + 3 * small.integrator.h_initial_s)
+        except Exception:  # noqa: BLE001 - the case itself reports it
+            pass
+    return time.perf_counter() - t
+
+
 def _run_jobs(jobs, parallel):
     if parallel and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
@@ -285,6 +308,8 @@ def compare(cfg: RunConfig | None, out_dir, models=("goenka-booker", "modified")
         for k, m in enumerate(models):
             c = dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=m))
             jobs.append((_cfg_dict(c), str(out / m), True, m, k, t_end_s, progress, False))
+    if parallel:
+        warm_numba([dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=m)) for m in models])
     return comparison_report(cfg, out, models, _run_jobs(jobs, parallel))
 
 
