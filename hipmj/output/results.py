@@ -274,11 +274,21 @@ def warm_numba(cfgs) -> float:
     return time.perf_counter() - t
 
 
+def _default_signals():
+    """Pool initializer: workers start with the default SIGINT/SIGTERM handling (a run
+    installs its own stop-and-checkpoint handler while it steps), so that the pool can
+    terminate idle workers."""
+    import signal
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def _run_jobs(jobs, parallel):
     if parallel and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        # the workers stop on SIGINT/SIGTERM themselves (checkpoint); the parent waits for them
-        with StopOnSignal(), ctx.Pool(min(len(jobs), os.cpu_count() or 1)) as pool:
+        # the workers stop on SIGINT/SIGTERM themselves (checkpoint); the parent, with its
+        # own handler installed only after the workers exist, waits for them
+        with ctx.Pool(min(len(jobs), os.cpu_count() or 1), initializer=_default_signals) as pool, StopOnSignal():
             return pool.map(_worker, jobs)
     return [_worker(j) for j in jobs]
 
