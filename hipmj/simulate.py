@@ -129,10 +129,6 @@ class StageRecord:
     cycles: int = 0
 
 
-class _Rejected(Exception):
-    pass
-
-
 class DynamicsBase:
     """Shared machinery: film solves with one warm start per Cash-Karp stage."""
 

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from hipmj.config import load_config
-from hipmj.simulate import build, simulate
+from hipmj.simulate import simulate
 
 WINDOWS = {"heel-strike": 0.15, "swing": 0.80}
 

@@ -339,7 +339,7 @@ def comparison_report(cfg: RunConfig, out: Path, models, summaries) -> dict:
     n_done = int(np.floor((min(done) - t0) / period + 1e-9))
     cycle = max(n_done - 1, 0) + int(round(t0 / period))
     tables = {m: phase_table(s, period, cycle) for m, s in series.items() if len(s["time_s"]) > 1}
-    md = [f"# hipmj comparison of velocity models", "",
+    md = ["# hipmj comparison of velocity models", "",
           f"dynamics: {cfg.dynamics.mode}, squeeze term: {'on' if cfg.film.squeeze else 'off'}, "
           f"grid {cfg.grid.n_theta} x {cfg.grid.n_phi}, reported cycle: {cycle + 1} "
           f"(t = {cycle * period:.3f} to {(cycle + 1) * period:.3f} s)", ""]
