@@ -150,6 +150,7 @@ class DynamicsBase:
         self.last_film: FilmResult | None = None
         self.tight = False        # film solves at solver.tol instead of integrator.film_tol
         self.tightened = 0
+        self._mj_accepted = np.zeros(hip.state_size)   # MuJoCo state at the accepted point
 
     def film(self, t, e, v, omega, stage) -> FilmResult:
         s = self.solver
@@ -170,7 +171,9 @@ class DynamicsBase:
         return r
 
     def on_reject(self):
-        # roll the warm starts of stages 1..5 back to the accepted state (stage 0's field)
+        # roll MuJoCo back to the accepted state (mj_setState) and the warm starts of
+        # stages 1..5 back to the accepted state's field (stage 0's)
+        self.hip.set_state(self._mj_accepted)
         self._bank_ok[1:6] = False
 
     def rupture_check(self, t, r: FilmResult, e):
@@ -347,6 +350,7 @@ class InertialDynamics(DynamicsBase):
             return self._dy
         r = self.last_film
         if stage == 0:
+            hip.get_state(out=self._mj_accepted)   # mj_getState: what a rejected step restores
             self.rupture_check(t, r, y[:3])
             rec = self.record
             rec.t = t
@@ -551,6 +555,7 @@ class MasslessDynamics(DynamicsBase):
             self._dy[:] = np.nan
             return self._dy
         if stage == 0:
+            self.hip.get_state(out=self._mj_accepted)
             self.rupture_check(t, r, y)
             rec = self.record
             rec.t = t
