@@ -496,21 +496,15 @@ def comparison_section(compare_dir) -> tuple[str, dict]:
             return "equal"   # within 1 %: below what one run's numerics can tell apart
         return a > b if op == ">" else a < b
 
-    claim("friction higher with modified terms (cycle mean)",
-          cmp(M["cycle"]["friction_N_mean"], G["cycle"]["friction_N_mean"], ">"),
-          f"modified {M['cycle']['friction_N_mean']:.4g} N vs Goenka-Booker {G['cycle']['friction_N_mean']:.4g} N")
-    claim("hmin lower with modified terms in swing (phase mean)",
-          cmp(M["swing"]["hmin_um_mean"], G["swing"]["hmin_um_mean"], "<"),
-          f"{M['swing']['hmin_um_mean']:.4g} vs {G['swing']['hmin_um_mean']:.4g} um")
-    claim("hmin higher with modified terms in stance (phase mean)",
-          cmp(M["stance"]["hmin_um_mean"], G["stance"]["hmin_um_mean"], ">"),
-          f"{M['stance']['hmin_um_mean']:.4g} vs {G['stance']['hmin_um_mean']:.4g} um")
-    claim("pmax lower with modified terms in stance (phase mean)",
-          cmp(M["stance"]["pmax_MPa_mean"], G["stance"]["pmax_MPa_mean"], "<"),
-          f"{M['stance']['pmax_MPa_mean']:.4g} vs {G['stance']['pmax_MPa_mean']:.4g} MPa")
-    claim("pmax higher with modified terms in swing (phase mean)",
-          cmp(M["swing"]["pmax_MPa_mean"], G["swing"]["pmax_MPa_mean"], ">"),
-          f"{M['swing']['pmax_MPa_mean']:.4g} vs {G['swing']['pmax_MPa_mean']:.4g} MPa")
+    # the paper's claims about the modified terms (M) against Goenka-Booker (G), phase means
+    for text, phase, col, op, unit in (
+            ("friction higher with modified terms (cycle mean)", "cycle", "friction_N", ">", "N"),
+            ("hmin lower with modified terms in swing (phase mean)", "swing", "hmin_um", "<", "um"),
+            ("hmin higher with modified terms in stance (phase mean)", "stance", "hmin_um", ">", "um"),
+            ("pmax lower with modified terms in stance (phase mean)", "stance", "pmax_MPa", "<", "MPa"),
+            ("pmax higher with modified terms in swing (phase mean)", "swing", "pmax_MPa", ">", "MPa")):
+        m_, g_ = M[phase][col + "_mean"], G[phase][col + "_mean"]
+        claim(text, cmp(m_, g_, op), f"modified {m_:.4g} vs Goenka-Booker {g_:.4g} {unit}")
     pm = max(M["cycle"]["pmax_MPa_max"], G["cycle"]["pmax_MPa_max"])
     claim("pmax at most near 490 MPa (peak over both models within 490 MPa +/- 20 %)",
           (392 <= pm <= 588) if math.isfinite(pm) else None, f"peak {pm:.4g} MPa")
