@@ -33,3 +33,35 @@ def test_goenka_booker_extremes_at_paper_omega():
     # and exactly: U_theta = Rc(-wx sin phi + wy cos phi) peaks at Rc |(wx, wy)| on the phi range
     Rc = 0.014
     assert np.isclose(ut.min(), -Rc * np.hypot(FIG_OMEGA[0], FIG_OMEGA[1]), rtol=1e-3)
+
+
+def test_claims_check_reads_a_comparison(tmp_path):
+    """Section 5's claim checker on a synthetic comparison whose numbers are known: modified
+    friction 10 % higher (holds), hmin equal within 1 % (no difference), pmax peak 500 MPa
+    (near 490: holds), smallest hmin 0.2 um (not around 0.06: does not hold)."""
+    import json
+
+    import numpy as np
+
+    from hipmj.output.series import RECORD_DTYPE, SeriesWriter
+    from hipmj.validate import comparison_section
+    period = 1.1
+    t = np.linspace(0.0, period, 201)
+    for m, fr in (("goenka-booker", 1.0), ("modified", 1.1)):
+        rec = np.zeros(t.size, RECORD_DTYPE)
+        rec["time_s"] = t
+        rec["friction_N"][:, 0] = fr
+        rec["hmin_m"] = 0.2e-6 * (1 + 0.001 * (m == "modified"))
+        rec["pmax_Pa"] = 500e6 * np.sin(np.pi * t / period) ** 2
+        (tmp_path / m).mkdir()
+        with SeriesWriter(tmp_path / m / "series.csv", fsync=False) as w:
+            w.append(rec)
+    (tmp_path / "comparison.json").write_text(json.dumps(
+        {"models": ["goenka-booker", "modified"], "report_cycle_index": 0, "summaries": []}))
+    _, res = comparison_section(tmp_path)
+    verdict = {c["claim"].split(" (")[0]: c["holds"] for c in res["claims"]}
+    assert verdict["friction higher with modified terms"] is True
+    assert verdict["hmin lower with modified terms in swing"] == "equal"
+    assert verdict["pmax at most near 490 MPa"] is True
+    assert verdict["smallest hmin around 0.06 um"] is False
+    assert abs(res["stats"]["modified"]["cycle"]["friction_N_mean"] - 1.1) < 1e-12
