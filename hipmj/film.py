@@ -6,6 +6,7 @@ All quantities SI, vectors in the cup grid frame.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -13,7 +14,7 @@ import numpy as np
 
 from .config import Contact, Fluid, Geometry, GridSpec, SolverOptions
 from .errors import ConfigError, FilmRupture, SolverError
-from .grid import CupGrid, minimum_film
+from .grid import CupGrid, _minimum_film
 from .reynolds import kernels as K
 from .velocity import get_velocity_model
 
@@ -70,6 +71,9 @@ class FilmResult:
         d = dict(self.__dict__)
         d["pressure_Pa"] = self.pressure_Pa.copy()
         return FilmResult(**d)
+
+
+_EPS = float(np.finfo(float).eps)
 
 
 class FilmSolver:
@@ -163,14 +167,16 @@ class FilmSolver:
         e[:] = state.e_m
         v[:] = state.v_mps
         w[:] = state.omega_radps
-        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(v)) and np.all(np.isfinite(w))):
+        ex, ey, ez = float(e[0]), float(e[1]), float(e[2])
+        if not all(map(math.isfinite, (ex, ey, ez, float(v[0]), float(v[1]), float(v[2]),
+                                       float(w[0]), float(w[1]), float(w[2])))):
             raise ConfigError("state", f"non-finite state e={e}, v={v}, omega={w}", "pass finite numbers")
-        hmin, th_h, ph_h = minimum_film(c, e, g.beta_rad)
+        hmin, th_h, ph_h = _minimum_film(c, ex, ey, ez, g.beta_rad)
         if self._contact_on:
             if hmin < -10.0 * self.contact.sigma_m:
                 raise FilmRupture(f"the head penetrates the cup by {-hmin * 1e9:.3g} nm, beyond the asperity-contact "
                                   f"model's range (10 sigma = {10e9 * self.contact.sigma_m:.3g} nm)", state=state)
-        elif hmin <= 0.0:
+        elif hmin <= 1e-12 * c:   # h <= 0 up to the rounding of |e| = c
             raise FilmRupture(f"film rupture: |e| = {np.linalg.norm(e) * 1e6:.4f} um reaches the clearance "
                               f"c = {c * 1e6:.4f} um (hmin = {hmin * 1e6:.4g} um)", state=state)
         kern = self.velocity_model.kernel
@@ -188,9 +194,11 @@ class FilmSolver:
         # cavitating multigrid stalls on such rough data, so treat it as exactly zero.
         n0 = int(g.ni[0] * g.nj[0])
         umax = max(K.max_abs(0, n0, self.ut_face), K.max_abs(0, n0, self.up_face))
-        fscale = (0.5 * Rc * (c + float(np.linalg.norm(e))) * umax * (1.0 / g.dtheta[0] + 1.0 / g.dphi[0])
-                  + (Rc * Rc * float(np.linalg.norm(v)) if self.squeeze else 0.0))
-        if np.sqrt(K.norm2(0, n0, self.f0)) <= 64.0 * np.finfo(float).eps * fscale * np.sqrt(n0):
+        en = math.hypot(ex, ey, ez)
+        vn = math.hypot(float(v[0]), float(v[1]), float(v[2]))
+        fscale = (0.5 * Rc * (c + en) * umax * (1.0 / g.dtheta[0] + 1.0 / g.dphi[0])
+                  + (Rc * Rc * vn if self.squeeze else 0.0))
+        if math.sqrt(K.norm2(0, n0, self.f0)) <= 64.0 * _EPS * fscale * math.sqrt(n0):
             self.f0[:] = 0.0
         fmg = not (warm and self.has_solution) and opt.full_multigrid
         if not (warm and self.has_solution) and not opt.full_multigrid:

@@ -13,9 +13,11 @@ Multigrid halves the intervals level by level, so every level must keep an even 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .errors import ConfigError
 
@@ -39,6 +41,31 @@ def film_thickness(c_m: float, e_m, theta, phi):
     return c_m - er @ np.asarray(e_m, float)
 
 
+@njit(cache=True)
+def _minimum_film(c, ex, ey, ez, beta):
+    """numba core of minimum_film: (hmin, theta, phi)."""
+    ax, ay = -math.sin(beta), math.cos(beta)          # the apex (az = 0)
+    en = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if en == 0.0:
+        return c, 0.5 * math.pi, beta + 0.5 * math.pi
+    ea = ex * ax + ey * ay
+    if ea >= 0.0:
+        rx, ry, rz = ex / en, ey / en, ez / en
+    else:
+        px, py, pz = ex - ea * ax, ey - ea * ay, ez
+        n = math.sqrt(px * px + py * py + pz * pz)
+        if n > 0.0:
+            rx, ry, rz = px / n, py / n, pz / n
+        else:
+            rx, ry, rz = math.cos(beta), math.sin(beta), 0.0
+    theta = math.acos(min(1.0, max(-1.0, rz)))
+    dphi = (math.atan2(ry, rx) - beta) % (2.0 * math.pi)
+    if dphi > math.pi + 1e-9:   # only a rim point just below phi = beta can land here
+        dphi = 0.0
+    phi = beta + min(dphi, math.pi)
+    return c - (ex * rx + ey * ry + ez * rz), theta, phi
+
+
 def minimum_film(c_m: float, e_m, beta_rad: float):
     """Exact minimum of h over the closed cup hemisphere and where it is.
 
@@ -46,24 +73,7 @@ def minimum_film(c_m: float, e_m, beta_rad: float):
     into the cup, otherwise on the rim, along e's projection onto the rim plane.
     """
     e = np.asarray(e_m, float)
-    a = cup_apex(beta_rad)
-    en = float(np.linalg.norm(e))
-    if en == 0.0:
-        return c_m, np.pi / 2, beta_rad + np.pi / 2
-    if e @ a >= 0.0:
-        r = e / en
-    else:
-        ep = e - (e @ a) * a
-        n = float(np.linalg.norm(ep))
-        r = ep / n if n > 0 else np.array([np.cos(beta_rad), np.sin(beta_rad), 0.0])
-    theta = float(np.arccos(np.clip(r[2], -1.0, 1.0)))
-    phi = float(np.arctan2(r[1], r[0]))
-    # bring phi into [beta, beta + 2 pi) then onto the cup's half range
-    dphi = (phi - beta_rad) % (2 * np.pi)
-    if dphi > np.pi + 1e-9:  # only a rim point just below phi = beta can land here
-        dphi = 0.0
-    phi = beta_rad + min(dphi, np.pi)
-    return c_m - float(e @ r), theta, phi
+    return _minimum_film(float(c_m), float(e[0]), float(e[1]), float(e[2]), float(beta_rad))
 
 
 @dataclass(frozen=True)
