@@ -88,50 +88,73 @@ def assemble_levels(L, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, 
 @njit(cache=True)
 def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, act, cpr, dpr):
     """Exact solve of row i (a line of constant theta, along phi) with cavitation handled
-    as a 1-D complementarity problem by a primal-dual active set (not a clamp)."""
+    as a 1-D complementarity problem by a primal-dual active set (not a clamp).
+    (lo, di, upc: scratch kept for the signature; the coefficients are read in place.)"""
     m = n_j - 2
     base = o + i * n_j
+    nact = 0
     for k in range(m):
         idx = base + k + 1
-        lo[k] = -aS[idx]
-        di[k] = aE[idx] + aW[idx] + aN[idx] + aS[idx]
-        upc[k] = -aN[idx]
         rhs[k] = f[idx] + aE[idx] * p[idx + n_j] + aW[idx] * p[idx - n_j]
-        act[k] = cav and p[idx] <= 0.0
+        a = cav and p[idx] <= 0.0
+        act[k] = a
+        if a:
+            nact += 1
+    if nact == m:
+        # a fully cavitated line stays so unless some node's update would be positive
+        release = False
+        for k in range(m):
+            if rhs[k] > 0.0:
+                release = True
+                break
+        if not release:
+            for k in range(m):
+                p[base + k + 1] = 0.0
+            return
     for it in range(8):
-        # Thomas algorithm with active rows fixed at zero
+        # Thomas algorithm, coefficients read in place, active rows fixed at zero
+        cprev = 0.0
+        dprev = 0.0
         for k in range(m):
             if act[k]:
-                a_k, b_k, c_k, d_k = 0.0, 1.0, 0.0, 0.0
-            else:
-                a_k, b_k, c_k, d_k = lo[k], di[k], upc[k], rhs[k]
-            if k == 0:
-                a_k = 0.0
-            if k == m - 1:
-                c_k = 0.0
-            if k == 0:
-                cpr[k] = c_k / b_k
-                dpr[k] = d_k / b_k
-            else:
-                den = b_k - a_k * cpr[k - 1]
-                cpr[k] = c_k / den
-                dpr[k] = (d_k - a_k * dpr[k - 1]) / den
-        x[m - 1] = dpr[m - 1]
+                cpr[k] = 0.0
+                dpr[k] = 0.0
+                cprev = 0.0
+                dprev = 0.0
+                continue
+            idx = base + k + 1
+            a_k = -aS[idx] if k > 0 else 0.0
+            c_k = -aN[idx] if k < m - 1 else 0.0
+            inv = 1.0 / (aE[idx] + aW[idx] + aN[idx] + aS[idx] - a_k * cprev)
+            cprev = c_k * inv
+            dprev = (rhs[k] - a_k * dprev) * inv
+            cpr[k] = cprev
+            dpr[k] = dprev
+        xv = dpr[m - 1]
+        x[m - 1] = xv
+        neg = xv < 0.0
         for k in range(m - 2, -1, -1):
-            x[k] = dpr[k] - cpr[k] * x[k + 1]
-        if not cav:
+            xv = dpr[k] - cpr[k] * xv
+            x[k] = xv
+            if xv < 0.0:
+                neg = True
+        if not cav or (nact == 0 and not neg):
             break
         changed = False
+        nact = 0
         for k in range(m):
             if act[k]:
                 xl = x[k - 1] if k > 0 else 0.0
                 xr = x[k + 1] if k < m - 1 else 0.0
-                if rhs[k] - lo[k] * xl - upc[k] * xr > 0.0:
+                idx = base + k + 1
+                if rhs[k] + aS[idx] * xl + aN[idx] * xr > 0.0:
                     act[k] = False
                     changed = True
             elif x[k] < 0.0:
                 act[k] = True
                 changed = True
+            if act[k]:
+                nact += 1
         if not changed:
             break
     for k in range(m):
