@@ -74,6 +74,8 @@ class FilmResult:
 
 
 _EPS = float(np.finfo(float).eps)
+#: SolverOptions.smoother -> the `line` mode argument of kernels.smooth
+SMOOTHER_MODES = {"point": 0, "line": 1, "hybrid": 2}
 
 
 class FilmSolver:
@@ -108,7 +110,7 @@ class FilmSolver:
         self.ut_node = np.zeros(n0)
         self.up_node = np.zeros(n0)
         m = int(max(g.nj.max(), g.ni.max()))
-        self._scratch = [np.zeros(m) for _ in range(7)]
+        self._scratch = [np.zeros(m) for _ in range(4)]   # rhs, x, cpr, dpr of a line solve
         self._act = np.zeros(m, np.bool_)
         self._cnt = np.zeros(g.levels, np.int64)
         self._history = np.zeros(options.max_cycles + 1)
@@ -206,10 +208,9 @@ class FilmSolver:
         s = self._scratch
         status, cycles, rel, work = K.mg_solve(
             g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
-            self.aS, self.r, self.pold, opt.cavitation, {"point": 0, "line": 1, "hybrid": 2}[opt.smoother], opt.pre_sweeps,
+            self.aS, self.r, self.pold, opt.cavitation, SMOOTHER_MODES[opt.smoother], opt.pre_sweeps,
             opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol if tol is None else tol,
-            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], s[2], s[3], s[4], self._act,
-            s[5], s[6])
+            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], self._act, s[2], s[3])
         self.last_status = (status, cycles, rel)
         self.total_solves += 1
         self.total_cycles += cycles

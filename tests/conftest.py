@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from hipmj.config import Fluid, Geometry, GridSpec, SolverOptions
-from hipmj.film import FilmSolver, FilmState
+from hipmj.film import SMOOTHER_MODES, FilmSolver, FilmState
 from hipmj.grid import cup_apex
 from hipmj.reynolds import kernels as K
 from hipmj.reynolds.reference import linear_system, pressure_force
@@ -67,9 +67,9 @@ def mg_solve_custom(solver, f_fine, tol=1e-10, fmg=False, cav=None):
     status, cycles, rel, work = K.mg_solve(
         g.levels, g.ni, g.nj, g.node_offset, solver.p, solver.f, solver.f0, solver.aE, solver.aW,
         solver.aN, solver.aS, solver.r, solver.pold, o.cavitation if cav is None else cav,
-        o.smoother == "line", o.pre_sweeps, o.post_sweeps, 1 if o.cycle == "V" else 2,
+        SMOOTHER_MODES[o.smoother], o.pre_sweeps, o.post_sweeps, 1 if o.cycle == "V" else 2,
         o.coarse_sweeps, tol, o.max_cycles, fmg, solver._history, solver._cnt,
-        s[0], s[1], s[2], s[3], s[4], solver._act, s[5], s[6])
+        s[0], s[1], solver._act, s[2], s[3])
     return solver.p[:N].reshape(g.shape).copy(), status, cycles
 
 

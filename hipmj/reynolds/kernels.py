@@ -86,10 +86,10 @@ def assemble_levels(L, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, 
 
 # --------------------------------------------------------------------------- smoothers
 @njit(cache=True)
-def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, act, cpr, dpr):
+def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, cpr, dpr):
     """Exact solve of row i (a line of constant theta, along phi) with cavitation handled
-    as a 1-D complementarity problem by a primal-dual active set (not a clamp).
-    (lo, di, upc: scratch kept for the signature; the coefficients are read in place.)"""
+    as a 1-D complementarity problem by a primal-dual active set (not a clamp). The
+    coefficients are read in place; rhs, x, act, cpr, dpr are per-line scratch."""
     m = n_j - 2
     base = o + i * n_j
     nact = 0
@@ -166,7 +166,7 @@ def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, 
 
 @njit(cache=True)
 def smooth(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, line, sweeps, reverse,
-           lo, di, upc, rhs, x, act, cpr, dpr):
+           rhs, x, act, cpr, dpr):
     """`sweeps` Gauss-Seidel sweeps over the interior: line relaxation along phi (exact
     tridiagonal solve per theta row) when `line`, else pointwise; projected onto p >= 0
     when `cav`. `reverse` runs the rows backwards (for a symmetric cycle)."""
@@ -181,7 +181,7 @@ def smooth(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, line, sweeps, reverse,
                 st = np.sin(np.pi * i / (n_i - 1.0))
                 use_line = aniso > 2.0 * st * st
             if use_line:
-                _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, lo, di, upc, rhs, x, act, cpr, dpr)
+                _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, cpr, dpr)
             else:
                 for jj in range(1, n_j - 1):
                     j = n_j - 1 - jj if reverse else jj
@@ -310,7 +310,7 @@ def prolong_correct(oC, niC, njC, oF, niF, njF, p, pold, cav, as_solution):
 # --------------------------------------------------------------------------- the cycle
 @njit(cache=True)
 def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
-             gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr):
+             gamma, coarse_sweeps, cnt, rhs, x, act, cpr, dpr):
     """One multigrid cycle from level `top` (V for gamma = 1, W for gamma = 2), written
     without recursion. Returns the work done in fine-grid work units (one sweep on
     level 0 = 1)."""
@@ -324,12 +324,12 @@ def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1
         if descend:
             if l == L - 1:
                 smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, coarse_sweeps, False,
-                       lo, di, upc, rhs, x, act, cpr, dpr)
+                       rhs, x, act, cpr, dpr)
                 work += coarse_sweeps * ni[l] * nj[l] / n0
                 descend = False
             else:
                 smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, nu1, False,
-                       lo, di, upc, rhs, x, act, cpr, dpr)
+                       rhs, x, act, cpr, dpr)
                 residual(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, r)
                 work += (nu1 + 1) * ni[l] * nj[l] / n0
                 restrict_fas(noff[l], ni[l], nj[l], noff[l + 1], ni[l + 1], nj[l + 1],
@@ -347,14 +347,14 @@ def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1
         prolong_correct(noff[l], ni[l], nj[l], noff[l - 1], ni[l - 1], nj[l - 1], p, pold, cav, False)
         l -= 1
         smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, nu2, True,
-               lo, di, upc, rhs, x, act, cpr, dpr)
+               rhs, x, act, cpr, dpr)
         work += (nu2 + 1) * ni[l] * nj[l] / n0
     return work
 
 
 @njit(cache=True)
 def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2, gamma,
-             coarse_sweeps, tol, max_cycles, fmg, history, cnt, lo, di, upc, rhs, x, act, cpr, dpr):
+             coarse_sweeps, tol, max_cycles, fmg, history, cnt, rhs, x, act, cpr, dpr):
     """Solve the finest level to relative complementarity residual `tol` (2-norm of r over
     2-norm of f0). `fmg`: start with full multigrid from the coarsest level (cold start);
     otherwise cycle from the pressure already in p (warm start).
@@ -379,7 +379,7 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
             p[noff[lc] + k] = 0.0
             f[noff[lc] + k] = f0[noff[lc] + k]
         smooth(noff[lc], ni[lc], nj[lc], p, f, aE, aW, aN, aS, cav, line, coarse_sweeps, False,
-               lo, di, upc, rhs, x, act, cpr, dpr)
+               rhs, x, act, cpr, dpr)
         for l in range(L - 2, -1, -1):
             prolong_correct(noff[l + 1], ni[l + 1], nj[l + 1], noff[l], ni[l], nj[l], p, pold, cav, True)
             nl = ni[l] * nj[l]
@@ -392,7 +392,7 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
                 p[noff[l] + i * nj[l]] = 0.0
                 p[noff[l] + i * nj[l] + nj[l] - 1] = 0.0
             work += mg_cycle(l, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
-                             gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr)
+                             gamma, coarse_sweeps, cnt, rhs, x, act, cpr, dpr)
     rel = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
     cycles = 0
     if not np.isfinite(rel):
@@ -402,10 +402,10 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
             return 1, cycles, rel, work
         if L > 1:
             work += mg_cycle(0, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
-                             gamma, coarse_sweeps, cnt, lo, di, upc, rhs, x, act, cpr, dpr)
+                             gamma, coarse_sweeps, cnt, rhs, x, act, cpr, dpr)
         else:
             smooth(0, ni[0], nj[0], p, f, aE, aW, aN, aS, cav, line, nu1 + nu2, False,
-                   lo, di, upc, rhs, x, act, cpr, dpr)
+                   rhs, x, act, cpr, dpr)
             work += nu1 + nu2
         rel_new = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
         history[cycles] = rel_new
