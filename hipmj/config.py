@@ -227,19 +227,30 @@ class Dynamics:
                            _vec3("dynamics.gravity_anatomical_mps2", self.gravity_anatomical_mps2, "e.g. [0, 0, -9.81]"))
 
 
+#: integrator.film_tol when unset, per dynamics mode (see Integrator)
+FILM_TOL_DEFAULT = {"massless": 1e-6, "inertial": 1e-4}
+
+
 @dataclass(frozen=True)
 class Integrator:
     """Adaptive Cash-Karp settings. Tolerances are absolute, per component of the state:
     atol_position_m on e, atol_velocity_mps on de/dt (inertial mode only).
     step_cap: h * omega_film <= step_cap in the inertial mode (omega_film from the cheap
-    stiffness estimate |F_fluid| / hmin); 0 disables it (the paper). rule: 'standard' or
-    'halving' (the paper). rupture_hmin_m: a film thinner than this stops the run as a
+    stiffness estimate |F_fluid| / hmin); 0 disables it (the paper). rule: 'pi' (default:
+    Hairer's PI controller, measured 3-4x fewer rejected steps than 'standard' on the
+    paper's orbiting head), 'standard' or 'halving' (the paper). rupture_hmin_m: a film thinner than this stops the run as a
     rupture. balance_rtol: massless force balance, relative to the applied load.
-    film_tol: the film solver's residual tolerance inside a run (replaces solver.tol there;
-    measured force error of a warm solve ~2e-8 relative at the default 1e-6; 1e-5 is too
-    loose: Newton then stalls at ~2e-5 of the load, above balance_rtol).
+    film_tol: the film solver's residual tolerance inside a run (replaces solver.tol there).
+    Unset: 1e-6 in the massless mode (measured force error of a warm solve ~2e-8 relative;
+    1e-5 is too loose there: Newton then stalls at ~2e-5 of the load, above balance_rtol),
+    1e-4 in the inertial mode (measured force error <= 1e-5 relative, over 20x below what
+    the default atol_velocity_mps lets a stage's force be off by: m * atol_v / h ~ 1 N of
+    ~500 N; docs/architecture.md, "film tolerance").
     warm_start: each stage's film solve starts from that stage's last pressure field
     (false: a cold full-multigrid solve at every stage, the naive reference).
+    warm_extrapolation: with warm_start, a stage's starting field is extrapolated linearly
+    in time through that stage's last two fields (projected onto p >= 0, at most two of
+    their spacings ahead); false: the last field as it is.
     reuse_jacobian: massless mode keeps dF/d(de/dt) between stages with Broyden updates
     (false: a fresh finite-difference Jacobian at every stage).
     force_reuse (inertial mode): solve the film at stages 0 and 4 of each step only and
@@ -253,24 +264,33 @@ class Integrator:
     h_initial_s: float = 1e-6
     h_min_s: float = 1e-12
     h_max_s: float = 5e-3
-    rule: str = "standard"
+    rule: str = "pi"
     step_cap: float = 0.5
     rupture_hmin_m: float = 1e-9
     balance_rtol: float = 1e-5
-    film_tol: float = 1e-6
+    film_tol: float | None = None
     warm_start: bool = True
+    warm_extrapolation: bool = True
     reuse_jacobian: bool = True
     force_reuse: bool = True
     reuse_rtol: float = 1e-3
 
+    def film_tolerance(self, mode: str) -> float:
+        """The film solver's tolerance inside a run of dynamics mode `mode`."""
+        if self.film_tol is not None:
+            return self.film_tol
+        return FILM_TOL_DEFAULT[mode]
+
     def __post_init__(self):
         for name in ("atol_position_m", "atol_velocity_mps", "h_initial_s", "h_min_s", "h_max_s",
-                     "rupture_hmin_m", "balance_rtol", "film_tol", "reuse_rtol"):
+                     "rupture_hmin_m", "balance_rtol", "reuse_rtol"):
             _positive(f"integrator.{name}", getattr(self, name), "see the README's integrator section")
+        if self.film_tol is not None:
+            _positive("integrator.film_tol", self.film_tol, "e.g. 1e-6, or leave it unset for the mode's default")
         _finite("integrator.rtol", self.rtol, "use 0", lo=0.0)
         _finite("integrator.step_cap", self.step_cap, "use 0.5 (0 disables the cap)", lo=0.0)
         if not isinstance(self.rule, str) or self.rule not in ("standard", "halving", "pi"):
-            raise ConfigError("integrator.rule", f"unknown rule {self.rule!r}", "standard, pi or halving")
+            raise ConfigError("integrator.rule", f"unknown rule {self.rule!r}", "pi, standard or halving")
         if self.h_initial_s < self.h_min_s or self.h_max_s < self.h_initial_s:
             raise ConfigError("integrator.h_initial_s", "needs h_min_s <= h_initial_s <= h_max_s", "e.g. 1e-12, 1e-6, 2e-3")
 

@@ -42,6 +42,7 @@ from .gait import GaitInterpolant, bundled_gait_path, load_gait_csv, load_orthol
 from .integrate import AdaptiveCashKarp, StepControl, StepSizeUnderflow
 from .model import HipModel, installed_control_callback, load_model
 from .output.series import RECORD_DTYPE
+from .reynolds import kernels as K
 
 
 # ----------------------------------------------------------------------------- loading
@@ -142,8 +143,12 @@ class DynamicsBase:
         self.m = hip.head_mass()
         self.g_grid = np.array(hip.gravity)
         shape = solver.pressure.shape
-        self._bank = np.zeros((7,) + shape)   # warm start per stage (6) + accepted state
-        self._bank_ok = np.zeros(7, bool)
+        self._bank = np.zeros((6,) + shape)   # warm start per Cash-Karp stage: its newest field (Pa)
+        self._bank_ok = np.zeros(6, bool)
+        self._bank_t = np.full(6, -math.inf)  # the simulated time (s) of each
+        self._prev = np.zeros((6,) + shape)   # the field before it at the same stage, earlier time
+        self._prev_t = np.full(6, -math.inf)
+        self._prev_ok = np.zeros(6, bool)
         self.record = StageRecord()
         self.film_solves = 0
         self.last_failure: Exception | None = None
@@ -152,20 +157,39 @@ class DynamicsBase:
         self.tightened = 0
         self._mj_accepted = np.zeros(hip.state_size)   # MuJoCo state at the accepted point
 
-    def film(self, t, e, v, omega, stage) -> FilmResult:
+    def film(self, t, e, v, omega, stage, tol=None) -> FilmResult:
+        """The film at stage `stage` of the step at time t (tol: overrides the run's film tolerance)."""
         s = self.solver
-        warm = self.cfg.integrator.warm_start
+        it = self.cfg.integrator
+        warm = it.warm_start
         slot = stage if self._bank_ok[stage] else 0
         if warm and self._bank_ok[slot]:
-            s.load_warm(self._bank[slot])
-        tol = self.cfg.solver.tol if self.tight else None
+            t1, t2 = self._bank_t[slot], self._prev_t[slot]
+            if it.warm_extrapolation and slot == stage and self._prev_ok[slot] and t > t1 > t2:
+                # linear in time through this stage's last two fields, at most two of their
+                # spacings ahead (a long step after short ones must not overshoot)
+                K.extrapolate_field(self._bank[slot], self._prev[slot], min((t - t1) / (t1 - t2), 2.0),
+                                    s.pressure)
+                s.has_solution = True
+            else:
+                s.load_warm(self._bank[slot])
+        if self.tight:
+            tol = self.cfg.solver.tol
         try:
             r = s.solve(FilmState(e, v, omega), warm=warm, tol=tol)
         except SolverError:
             self.film_solves += 1
             r = s.solve(FilmState(e, v, omega), warm=False, tol=tol)  # one cold retry (full multigrid)
         self.film_solves += 1
+        if self._bank_ok[stage] and t > self._bank_t[stage]:
+            # time moved on at this stage: its newest field becomes the previous one
+            np.copyto(self._prev[stage], self._bank[stage])
+            self._prev_t[stage] = self._bank_t[stage]
+            self._prev_ok[stage] = True
+        elif not self._bank_ok[stage]:
+            self._prev_ok[stage] = False   # after a rejection: no consistent pair to extrapolate from
         s.store_warm(self._bank[stage])
+        self._bank_t[stage] = t
         self._bank_ok[stage] = True
         self.last_film = r
         return r
@@ -191,20 +215,28 @@ class DynamicsBase:
     def checkpoint_state(self) -> dict:
         """Everything a resumed run needs to repeat this one bit for bit: warm starts,
         the solver workspace, counters, MuJoCo state."""
-        return dict(bank=self._bank.copy(), bank_ok=self._bank_ok.copy(), film_solves=self.film_solves,
+        return dict(bank=self._bank.copy(), bank_ok=self._bank_ok.copy(), bank_t=self._bank_t.copy(),
+                    prev=self._prev.copy(), prev_t=self._prev_t.copy(), prev_ok=self._prev_ok.copy(),
+                    film_solves=self.film_solves,
                     p_work=self.solver.p.copy(), has_solution=self.solver.has_solution,
                     mj_state=self.hip.get_state())
 
     def restore_state(self, d: dict):
         self._bank[:] = d["bank"]
         self._bank_ok[:] = d["bank_ok"]
+        self._bank_t[:] = d["bank_t"]
+        self._prev[:] = d["prev"]
+        self._prev_t[:] = d["prev_t"]
+        self._prev_ok[:] = d["prev_ok"]
         self.film_solves = int(d["film_solves"])
         self.solver.p[:] = d["p_work"]
         self.solver.has_solution = bool(d["has_solution"])
         self.hip.set_state(d["mj_state"])
 
 
-REUSE_PAUSE = 20   # steps with full solves at every stage after a failed force prediction
+REUSE_PAUSE = 20         # steps with full solves at every stage after a failed force prediction,
+REUSE_FILM_TOL = 1e-6   # film tolerance of the full solves behind the force prediction
+REUSE_PAUSE_MAX = 5120   # doubled (up to this) after each failure within REUSE_PAUSE steps of resuming
 
 
 class InertialDynamics(DynamicsBase):
@@ -233,6 +265,9 @@ class InertialDynamics(DynamicsBase):
         self._stage0_key = None         # (t, y) of the last stage-0 solve: a retried step reuses it
         self._prediction_failed = False
         self._reuse_off = 0             # accepted steps left without reuse after a miss
+        self._reuse_pause = REUSE_PAUSE # the length of the next pause
+        self._reuse_run = 0             # steps since reuse resumed
+        self._film_tol = self.cfg.integrator.film_tolerance("inertial")
         self.predicted_stages = 0
         self.reuse_failures = 0
 
@@ -250,7 +285,9 @@ class InertialDynamics(DynamicsBase):
         return out
 
     def _full(self, e, v):
-        r = self.film(self._t, e, v, self._omega, self._stage)
+        # the secant update divides force differences by small displacements: its solves
+        # are converged to REUSE_FILM_TOL (at film_tol 1e-4 the noise made 4 of 6 predictions miss)
+        r = self.film(self._t, e, v, self._omega, self._stage, tol=min(self._film_tol, REUSE_FILM_TOL))
         return r, r.total_N
 
     def _fd_jacobian(self, e, v, F):
@@ -276,8 +313,11 @@ class InertialDynamics(DynamicsBase):
         v = hip._qvel_t
         it = self.cfg.integrator
         st = self._stage
-        if st == 0 and self._reuse_off > 0 and (self._t, tuple(e), tuple(v)) != self._stage0_key:
-            self._reuse_off -= 1   # counts accepted steps since the last failed prediction
+        if st == 0 and (self._t, tuple(e), tuple(v)) != self._stage0_key:   # a new step
+            if self._reuse_off > 0:
+                self._reuse_off -= 1   # counts accepted steps since the last failed prediction
+            else:
+                self._reuse_run += 1
         if not it.force_reuse or self._reuse_off > 0:
             if st == 0:
                 self._stage0_key = (self._t, tuple(e), tuple(v))
@@ -309,7 +349,15 @@ class InertialDynamics(DynamicsBase):
                             # with a full solve at every stage
                             self._prediction_failed = True
                             self.reuse_failures += 1
-                            self._reuse_off = REUSE_PAUSE + 1
+                            # a miss soon after resuming: the regime does not suit reuse,
+                            # pause twice as long (a head orbiting fast: measured 4 % median
+                            # prediction error); after a long good spell, the short pause again
+                            if self._reuse_run < REUSE_PAUSE:
+                                self._reuse_pause = min(2 * self._reuse_pause, REUSE_PAUSE_MAX)
+                            else:
+                                self._reuse_pause = REUSE_PAUSE
+                            self._reuse_off = self._reuse_pause + 1
+                            self._reuse_run = 0
                 self._x0[:] = xs
                 self._F0[:] = F
                 self._T0[:] = r.friction_torque_Nm
@@ -381,7 +429,8 @@ class InertialDynamics(DynamicsBase):
         d.update(k_est=self._k_est, reuse_J=np.zeros((0, 0)) if self._J is None else self._J.copy(),
                  reuse_x0=self._x0.copy(), reuse_F0=self._F0.copy(), reuse_T0=self._T0.copy(),
                  reuse_key=np.zeros(0) if key is None else np.array([key[0], *key[1], *key[2]]),
-                 reuse_counts=np.array([self.predicted_stages, self.reuse_failures, self._reuse_off]))
+                 reuse_counts=np.array([self.predicted_stages, self.reuse_failures, self._reuse_off,
+                                        self._reuse_pause, self._reuse_run]))
         return d
 
     def restore_state(self, d):
@@ -392,7 +441,8 @@ class InertialDynamics(DynamicsBase):
             self._x0[:], self._F0[:], self._T0[:] = d["reuse_x0"], d["reuse_F0"], d["reuse_T0"]
             k = d["reuse_key"]
             self._stage0_key = None if k.size == 0 else (float(k[0]), tuple(k[1:4]), tuple(k[4:7]))
-            self.predicted_stages, self.reuse_failures, self._reuse_off = (int(x) for x in d["reuse_counts"])
+            (self.predicted_stages, self.reuse_failures, self._reuse_off, self._reuse_pause,
+             self._reuse_run) = (int(x) for x in d["reuse_counts"])
 
     def context(self):
         return installed_control_callback(self.control_callback)
@@ -624,7 +674,7 @@ def build(cfg: RunConfig, model_path=None, loading=None):
     (default: the config's gait cycle)."""
     loading = Loading(cfg) if loading is None else loading
     from dataclasses import replace as _replace
-    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, _replace(cfg.solver, tol=cfg.integrator.film_tol),
+    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, _replace(cfg.solver, tol=cfg.integrator.film_tolerance(cfg.dynamics.mode)),
                         cfg.film.velocity_model, cfg.film.squeeze, cfg.contact)
     g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
     hip = load_model(model_path, head_mass_kg=cfg.dynamics.head_mass_kg, gravity_grid=g_grid)

@@ -226,6 +226,18 @@ def max_abs(o, n, a):
 
 
 @njit(cache=True)
+def extrapolate_field(p1, p2, w, out):
+    """out = max(0, p1 + w (p1 - p2)): a warm start extrapolated linearly in time from the
+    fields p1 (newest) and p2 of the same stage, projected onto p >= 0 (Pa, any shape)."""
+    a = p1.ravel()
+    b = p2.ravel()
+    o = out.ravel()
+    for k in range(a.size):
+        x = a[k] + w * (a[k] - b[k])
+        o[k] = x if x > 0.0 else 0.0
+
+
+@njit(cache=True)
 def norm2(o, n, a):
     ss = 0.0
     for k in range(n):
