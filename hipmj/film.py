@@ -110,7 +110,8 @@ class FilmSolver:
         self.ut_node = np.zeros(n0)
         self.up_node = np.zeros(n0)
         m = int(max(g.nj.max(), g.ni.max()))
-        self._scratch = [np.zeros(m) for _ in range(4)]   # rhs, x, cpr, dpr of a line solve
+        self._scratch = [np.zeros(m) for _ in range(4)]   # rhs, x, dpr of a line solve (and a spare)
+        self._fac = np.zeros((3, ntot))   # line factorisations kept within a solve (kernels._line_solve)
         self._act = np.zeros(m, np.bool_)
         self._cnt = np.zeros(g.levels, np.int64)
         self._history = np.zeros(options.max_cycles + 1)
@@ -118,21 +119,21 @@ class FilmSolver:
         self._e = np.zeros(3)
         self._v = np.zeros(3)
         self._w = np.zeros(3)
-        # per-level views and node trigonometry for the velocity-model kernels (made once)
-        self._vel_views = []
-        for l in range(g.levels):
-            ni, nj = int(g.ni[l]), int(g.nj[l])
-            o = int(g.node_offset[l])
-            ot, op = int(g.theta_offset[l]), int(g.phi_offset[l])
-            ut = self.ut_face[o:o + ni * nj].reshape(ni, nj)[: ni - 1, :]
-            up = self.up_face[o:o + ni * nj].reshape(ni, nj)[:, : nj - 1]
-            th_n = (g.sin_theta[ot:ot + ni], g.cos_theta[ot:ot + ni])
-            th_h = (g.sin_theta_half[ot:ot + ni - 1], g.cos_theta_half[ot:ot + ni - 1])
-            ph_n = (g.sin_phi[op:op + nj], g.cos_phi[op:op + nj])
-            ph_h = (g.sin_phi_half[op:op + nj - 1], g.cos_phi_half[op:op + nj - 1])
-            # the kernel writes both components; the unused one goes to a dummy array
-            self._vel_views.append((th_h + ph_n + (ut, np.empty(ut.shape)),
-                                    th_n + ph_h + (np.empty(up.shape), up)))
+        # finest-level views and node trigonometry for the velocity-model kernels (made
+        # once); the coarser levels' face velocities are copied from the finest nodes
+        for l in range(1, g.levels):
+            if (g.ni[0] - 1) != (g.ni[l] - 1) << l or (g.nj[0] - 1) != (g.nj[l] - 1) << l:
+                raise SolverError(f"level {l} of the grid is not a factor-2 coarsening of the finest")
+        ni, nj = int(g.ni[0]), int(g.nj[0])
+        ut = self.ut_face[:ni * nj].reshape(ni, nj)[: ni - 1, :]
+        up = self.up_face[:ni * nj].reshape(ni, nj)[:, : nj - 1]
+        th_n = (g.sin_theta[:ni], g.cos_theta[:ni])
+        th_h = (g.sin_theta_half[:ni - 1], g.cos_theta_half[:ni - 1])
+        ph_n = (g.sin_phi[:nj], g.cos_phi[:nj])
+        ph_h = (g.sin_phi_half[:nj - 1], g.cos_phi_half[:nj - 1])
+        # the kernel writes both components; the unused one goes to a dummy array
+        self._vel_theta_faces = th_h + ph_n + (ut, np.empty(ut.shape))
+        self._vel_phi_faces = th_n + ph_h + (np.empty(up.shape), up)
         n_i0, n_j0 = int(g.ni[0]), int(g.nj[0])
         self._node_trig = (g.sin_theta[:n_i0], g.cos_theta[:n_i0], g.sin_phi[:n_j0], g.cos_phi[:n_j0])
         self._ut_node2 = self.ut_node.reshape(g.shape)
@@ -182,9 +183,14 @@ class FilmSolver:
             raise FilmRupture(f"film rupture: |e| = {np.linalg.norm(e) * 1e6:.4f} um reaches the clearance "
                               f"c = {c * 1e6:.4f} um (hmin = {hmin * 1e6:.4g} um)", state=state)
         kern = self.velocity_model.kernel
-        for (a1, a2, a3, a4, ut, dummy_up), (b1, b2, b3, b4, dummy_ut, up) in self._vel_views:
-            kern(a1, a2, a3, a4, Rc, c, e, v, w, ut, dummy_up)  # U_theta on theta faces
-            kern(b1, b2, b3, b4, Rc, c, e, v, w, dummy_ut, up)  # U_phi on phi faces
+        a1, a2, a3, a4, ut, dummy_up = self._vel_theta_faces
+        b1, b2, b3, b4, dummy_ut, up = self._vel_phi_faces
+        kern(a1, a2, a3, a4, Rc, c, e, v, w, ut, dummy_up)  # U_theta on the finest theta faces
+        kern(b1, b2, b3, b4, Rc, c, e, v, w, dummy_ut, up)  # U_phi on the finest phi faces
+        st0, ct0, sp0, cp0 = self._node_trig             # both at the finest nodes (shear stress)
+        kern(st0, ct0, sp0, cp0, Rc, c, e, v, w, self._ut_node2, self._up_node2)
+        K.coarse_face_velocities(g.levels, g.ni, g.nj, g.node_offset, self.ut_node, self.up_node,
+                                 self.ut_face, self.up_face)
         K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset,
                           g.sin_theta, g.cos_theta, g.sin_theta_half, g.cos_theta_half,
                           g.sin_phi, g.cos_phi, g.sin_phi_half, g.cos_phi_half, g.dtheta, g.dphi,
@@ -210,7 +216,7 @@ class FilmSolver:
             g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
             self.aS, self.r, self.pold, opt.cavitation, SMOOTHER_MODES[opt.smoother], opt.pre_sweeps,
             opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol if tol is None else tol,
-            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], self._act, s[2], s[3])
+            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], self._act, self._fac, s[3])
         self.last_status = (status, cycles, rel)
         self.total_solves += 1
         self.total_cycles += cycles
@@ -221,9 +227,6 @@ class FilmSolver:
                               f"(tol {opt.tol if tol is None else tol:.1e}) at e = {e * 1e6} um, v = {v} m/s, omega = {w} rad/s",
                               cycles=cycles, residual=rel)
         self.has_solution = True
-        # surface velocity at the finest nodes, for the shear stress
-        st0, ct0, sp0, cp0 = self._node_trig
-        kern(st0, ct0, sp0, cp0, Rc, c, e, v, w, self._ut_node2, self._up_node2)
         out = self._integrals
         n0 = int(g.ni[0] * g.nj[0])
         nj0 = int(g.nj[0])

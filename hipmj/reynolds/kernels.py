@@ -86,10 +86,17 @@ def assemble_levels(L, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, 
 
 # --------------------------------------------------------------------------- smoothers
 @njit(cache=True)
-def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, cpr, dpr):
+def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, fac, dpr):
     """Exact solve of row i (a line of constant theta, along phi) with cavitation handled
     as a 1-D complementarity problem by a primal-dual active set (not a clamp). The
-    coefficients are read in place; rhs, x, act, cpr, dpr are per-line scratch."""
+    coefficients are read in place; rhs, x, act, dpr are per-line scratch.
+
+    fac (3, nodes of all levels): the line's Thomas factorisation, kept between sweeps of
+    one solve (the coefficients do not change within it): fac[0] the eliminated
+    super-diagonal c'_k, fac[1] the pivot's inverse, fac[2] the active set (1: p fixed at 0)
+    it was made for; fac[2] at the row's first node (a rim node) is 1 when the row's
+    factorisation is valid. A sweep whose active set matches reuses it: the forward pass
+    then has no division, the serial chain that bounds a line sweep's speed."""
     m = n_j - 2
     base = o + i * n_j
     nact = 0
@@ -111,30 +118,56 @@ def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, cpr, dpr
             for k in range(m):
                 p[base + k + 1] = 0.0
             return
+    fc = fac[0]
+    fi = fac[1]
+    fm = fac[2]
     for it in range(8):
-        # Thomas algorithm, coefficients read in place, active rows fixed at zero
-        cprev = 0.0
+        same = fm[base] == 1.0   # the kept factorisation is for this active set
+        if same:
+            for k in range(m):
+                if (fm[base + k + 1] == 1.0) != act[k]:
+                    same = False
+                    break
         dprev = 0.0
-        for k in range(m):
-            if act[k]:
-                cpr[k] = 0.0
-                dpr[k] = 0.0
-                cprev = 0.0
-                dprev = 0.0
-                continue
-            idx = base + k + 1
-            a_k = -aS[idx] if k > 0 else 0.0
-            c_k = -aN[idx] if k < m - 1 else 0.0
-            inv = 1.0 / (aE[idx] + aW[idx] + aN[idx] + aS[idx] - a_k * cprev)
-            cprev = c_k * inv
-            dprev = (rhs[k] - a_k * dprev) * inv
-            cpr[k] = cprev
-            dpr[k] = dprev
+        if same:
+            # forward substitution with the kept factorisation
+            for k in range(m):
+                idx = base + k + 1
+                if act[k]:
+                    dprev = 0.0
+                    dpr[k] = 0.0
+                    continue
+                a_k = -aS[idx] if k > 0 else 0.0
+                dprev = (rhs[k] - a_k * dprev) * fi[idx]
+                dpr[k] = dprev
+        else:
+            # Thomas elimination, active rows fixed at zero; kept for the next sweeps
+            cprev = 0.0
+            for k in range(m):
+                idx = base + k + 1
+                if act[k]:
+                    fc[idx] = 0.0
+                    fi[idx] = 0.0
+                    fm[idx] = 1.0
+                    dpr[k] = 0.0
+                    cprev = 0.0
+                    dprev = 0.0
+                    continue
+                a_k = -aS[idx] if k > 0 else 0.0
+                c_k = -aN[idx] if k < m - 1 else 0.0
+                inv = 1.0 / (aE[idx] + aW[idx] + aN[idx] + aS[idx] - a_k * cprev)
+                cprev = c_k * inv
+                dprev = (rhs[k] - a_k * dprev) * inv
+                fc[idx] = cprev
+                fi[idx] = inv
+                fm[idx] = 0.0
+                dpr[k] = dprev
+            fm[base] = 1.0
         xv = dpr[m - 1]
         x[m - 1] = xv
         neg = xv < 0.0
         for k in range(m - 2, -1, -1):
-            xv = dpr[k] - cpr[k] * xv
+            xv = dpr[k] - fc[base + k + 1] * xv
             x[k] = xv
             if xv < 0.0:
                 neg = True
@@ -166,7 +199,7 @@ def _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, cpr, dpr
 
 @njit(cache=True)
 def smooth(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, line, sweeps, reverse,
-           rhs, x, act, cpr, dpr):
+           rhs, x, act, fac, dpr):
     """`sweeps` Gauss-Seidel sweeps over the interior: line relaxation along phi (exact
     tridiagonal solve per theta row) when `line`, else pointwise; projected onto p >= 0
     when `cav`. `reverse` runs the rows backwards (for a symmetric cycle)."""
@@ -181,7 +214,7 @@ def smooth(o, n_i, n_j, p, f, aE, aW, aN, aS, cav, line, sweeps, reverse,
                 st = np.sin(np.pi * i / (n_i - 1.0))
                 use_line = aniso > 2.0 * st * st
             if use_line:
-                _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, cpr, dpr)
+                _line_solve(o, n_i, n_j, i, p, f, aE, aW, aN, aS, cav, rhs, x, act, fac, dpr)
             else:
                 for jj in range(1, n_j - 1):
                     j = n_j - 1 - jj if reverse else jj
@@ -223,6 +256,32 @@ def max_abs(o, n, a):
         if x > m:
             m = x
     return m
+
+
+@njit(cache=True)
+def coarse_face_velocities(L, ni, nj, noff, ut_node, up_node, ut_face, up_face):
+    """Surface velocities (m/s) on the faces of levels 1..L-1 from the finest level's nodes.
+
+    Coarsening halves the spacing's count, so a face of level l >= 1 (midway between two of
+    its nodes, 2^l finest spacings apart) sits exactly on a finest node: theta face
+    (I + 1/2, J) of level l is finest node (I 2^l + 2^(l-1), J 2^l), phi face (I, J + 1/2)
+    is finest node (I 2^l, J 2^l + 2^(l-1)). Copying those values replaces one velocity-model
+    call per level and face family."""
+    nj0 = nj[0]
+    for l in range(1, L):
+        s = 1 << l
+        hs = s >> 1
+        o = noff[l]
+        nil = ni[l]
+        njl = nj[l]
+        for I in range(nil - 1):
+            base = (I * s + hs) * nj0
+            for J in range(njl):
+                ut_face[o + I * njl + J] = ut_node[base + J * s]
+        for I in range(nil):
+            base = I * s * nj0 + hs
+            for J in range(njl - 1):
+                up_face[o + I * njl + J] = up_node[base + J * s]
 
 
 @njit(cache=True)
@@ -322,7 +381,7 @@ def prolong_correct(oC, niC, njC, oF, niF, njF, p, pold, cav, as_solution):
 # --------------------------------------------------------------------------- the cycle
 @njit(cache=True)
 def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
-             gamma, coarse_sweeps, cnt, rhs, x, act, cpr, dpr):
+             gamma, coarse_sweeps, cnt, rhs, x, act, fac, dpr):
     """One multigrid cycle from level `top` (V for gamma = 1, W for gamma = 2), written
     without recursion. Returns the work done in fine-grid work units (one sweep on
     level 0 = 1)."""
@@ -336,12 +395,12 @@ def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1
         if descend:
             if l == L - 1:
                 smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, coarse_sweeps, False,
-                       rhs, x, act, cpr, dpr)
+                       rhs, x, act, fac, dpr)
                 work += coarse_sweeps * ni[l] * nj[l] / n0
                 descend = False
             else:
                 smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, nu1, False,
-                       rhs, x, act, cpr, dpr)
+                       rhs, x, act, fac, dpr)
                 residual(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, r)
                 work += (nu1 + 1) * ni[l] * nj[l] / n0
                 restrict_fas(noff[l], ni[l], nj[l], noff[l + 1], ni[l + 1], nj[l + 1],
@@ -359,14 +418,14 @@ def mg_cycle(top, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1
         prolong_correct(noff[l], ni[l], nj[l], noff[l - 1], ni[l - 1], nj[l - 1], p, pold, cav, False)
         l -= 1
         smooth(noff[l], ni[l], nj[l], p, f, aE, aW, aN, aS, cav, line, nu2, True,
-               rhs, x, act, cpr, dpr)
+               rhs, x, act, fac, dpr)
         work += (nu2 + 1) * ni[l] * nj[l] / n0
     return work
 
 
 @njit(cache=True)
 def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2, gamma,
-             coarse_sweeps, tol, max_cycles, fmg, history, cnt, rhs, x, act, cpr, dpr):
+             coarse_sweeps, tol, max_cycles, fmg, history, cnt, rhs, x, act, fac, dpr):
     """Solve the finest level to relative complementarity residual `tol` (2-norm of r over
     2-norm of f0). `fmg`: start with full multigrid from the coarsest level (cold start);
     otherwise cycle from the pressure already in p (warm start).
@@ -378,6 +437,9 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
     n0 = ni[0] * nj[0]
     fn = np.sqrt(norm2(noff[0], n0, f0))
     work = 0.0
+    for l in range(L):   # new coefficients: no line factorisation is valid yet
+        for i in range(ni[l]):
+            fac[2, noff[l] + i * nj[l]] = 0.0
     if fn == 0.0:
         for k in range(n0):
             p[k] = 0.0
@@ -391,7 +453,7 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
             p[noff[lc] + k] = 0.0
             f[noff[lc] + k] = f0[noff[lc] + k]
         smooth(noff[lc], ni[lc], nj[lc], p, f, aE, aW, aN, aS, cav, line, coarse_sweeps, False,
-               rhs, x, act, cpr, dpr)
+               rhs, x, act, fac, dpr)
         for l in range(L - 2, -1, -1):
             prolong_correct(noff[l + 1], ni[l + 1], nj[l + 1], noff[l], ni[l], nj[l], p, pold, cav, True)
             nl = ni[l] * nj[l]
@@ -404,7 +466,7 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
                 p[noff[l] + i * nj[l]] = 0.0
                 p[noff[l] + i * nj[l] + nj[l] - 1] = 0.0
             work += mg_cycle(l, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
-                             gamma, coarse_sweeps, cnt, rhs, x, act, cpr, dpr)
+                             gamma, coarse_sweeps, cnt, rhs, x, act, fac, dpr)
     rel = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
     cycles = 0
     if not np.isfinite(rel):
@@ -414,10 +476,10 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
             return 1, cycles, rel, work
         if L > 1:
             work += mg_cycle(0, L, ni, nj, noff, p, f, aE, aW, aN, aS, r, pold, cav, line, nu1, nu2,
-                             gamma, coarse_sweeps, cnt, rhs, x, act, cpr, dpr)
+                             gamma, coarse_sweeps, cnt, rhs, x, act, fac, dpr)
         else:
             smooth(0, ni[0], nj[0], p, f, aE, aW, aN, aS, cav, line, nu1 + nu2, False,
-                   rhs, x, act, cpr, dpr)
+                   rhs, x, act, fac, dpr)
             work += nu1 + nu2
         rel_new = np.sqrt(residual(noff[0], ni[0], nj[0], p, f, aE, aW, aN, aS, cav, r)) / fn
         history[cycles] = rel_new
