@@ -2,20 +2,27 @@
 
 Prints one table, every row measured in this run on this machine:
 
-* massless squeeze-film mode over two 20 ms windows (heel-strike load peak at
-  t = 0.15-0.17 s, swing at t = 0.80-0.82 s), both started from the steady equilibrium at
-  the window start: the naive reference (cold, fully converged film solve at every stage,
-  a fresh Jacobian at every stage, 2 ms step limit), then each lever switched on in turn
-  up to the default;
-* inertial mode (no squeeze) over 2 ms windows at the same two instants, naive (cold
-  solves) and default (warm starts, film_tol);
+* massless squeeze-film mode (the default) over two 20 ms windows (heel-strike load peak,
+  t = 0.15-0.17 s, and swing, t = 0.80-0.82 s), both started from the steady equilibrium
+  at the window start: the naive reference (cold, fully converged film solve at every
+  stage, a fresh Jacobian at every stage, 2 ms step limit), then each lever switched on in
+  turn up to the default;
+* the paper's inertial mode without the squeeze term (`--preset paper`, modified velocity
+  model: the Goenka-Booker run ruptures within 0.3 ms) over two 20 ms windows at the same
+  instants, started from the paper's e0 and v0: the naive reference (cold converged solve
+  per stage, the standard step rule, no reuse), then each lever in turn up to the default,
+  and the default at a tenfold tighter integrator tolerance (what the integrator's own
+  error is);
+* the inertial mode near equilibrium (2 ms at heel strike from the steady equilibrium),
+  where the force reuse pays: reuse off and on;
 
 with wall time per simulated ms, steps, stages, film solves and V-cycles per simulated
 second, and the largest deviation of hmin, pmax, friction and e from the naive reference
-of the same window; then peak memory, a profile summary of the default massless window,
-and (with --full-cycle) one whole walking cycle per velocity model in the default mode.
+of the same window; then peak memory, profile summaries of the default massless and
+inertial heel-strike windows, and (with --full-cycle) one whole walking cycle per velocity
+model in the default massless mode.
 
-    python scripts/bench_gait.py [--grid 64] [--full-cycle] [--out FILE.md]
+    python scripts/bench_gait.py [--grid 64] [--full-cycle] [--span 0.02] [--out FILE.md]
 """
 from __future__ import annotations
 
@@ -29,23 +36,54 @@ import time
 
 import numpy as np
 
+import hipmj.film as film_module
 from hipmj.config import load_config
-from hipmj.simulate import simulate
+from hipmj.simulate import Loading, simulate
 
 WINDOWS = {"heel-strike": 0.15, "swing": 0.80}
+_cycles = [0]
 
 
-def run_case(overrides, t0, span):
-    cfg = load_config(overrides=tuple(overrides) + (f"run.t_start_s={t0}",))
+def _count_cycles():
+    """Count V-cycles of every film solve (wraps FilmSolver.solve; the bench only)."""
+    solve = film_module.FilmSolver.solve
+
+    def counted(self, *a, **k):
+        r = solve(self, *a, **k)
+        _cycles[0] += self.last_status[1]
+        return r
+    film_module.FilmSolver.solve = counted
+
+
+def run_case(preset, overrides, t0, span, profile=False):
+    cfg = load_config(preset=preset, overrides=tuple(overrides) + (f"run.t_start_s={t0}",))
+    prof = cProfile.Profile() if profile else None
+    _cycles[0] = 0
     t = time.perf_counter()
+    if prof:
+        prof.enable()
     out = simulate(cfg, t_end_s=t0 + span)
+    if prof:
+        prof.disable()
     wall = time.perf_counter() - t
-    return cfg, out, wall
+    return cfg, out, wall, _cycles[0], prof
 
 
-def deviations(rec, ref, c):
-    """Largest deviation from the reference at the reference's record times (linear interp.)."""
+def profile_table(prof, top=10):
+    st = pstats.Stats(prof, stream=io.StringIO())
+    total = sum(v[2] for v in st.stats.values())
+    lines = ["| function | share of run time (own time) |", "|---|---|"]
+    for (fn, line, name), v in sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:top]:
+        lines.append(f"| {name} ({fn.split('/')[-1]}:{line}) | {100 * v[2] / total:.1f} % |")
+    return "\n".join(lines)
+
+
+def deviations(rec, ref):
+    """Largest deviation from the reference at the reference's record times (linear
+    interpolation), relative to the reference's largest value (hmin, pmax, friction) or
+    smallest |e| (e)."""
     t = ref["time_s"]
+
     def interp(a, col):
         return np.interp(t, a["time_s"], col)
     dev = {}
@@ -54,99 +92,124 @@ def deviations(rec, ref, c):
         x, y = interp(rec, f(rec)), f(ref)
         dev[name] = float(np.max(np.abs(x - y) / np.abs(y).max()))
     e = np.stack([interp(rec, rec["e_m"][:, k]) for k in range(3)], axis=1)
-    dev["e"] = float(np.max(np.linalg.norm(e - ref["e_m"], axis=1)) / np.linalg.norm(ref["e_m"], axis=1).min())
+    de = np.linalg.norm(e - ref["e_m"], axis=1)
+    dev["e"] = float(np.max(de) / np.linalg.norm(ref["e_m"], axis=1).min())
+    dev["e_nm"] = float(np.max(de) * 1e9)
+    # what a comparison over a window reads: the thinnest film, the highest pressure and the
+    # time-mean friction of the window (pointwise values of a film oscillating at ~16 kHz,
+    # sampled every few us, also carry the linear interpolation's error)
+    def tmean(a, y):
+        t = a["time_s"]
+        return float(0.5 * np.sum((y[1:] + y[:-1]) * np.diff(t)) / (t[-1] - t[0]))
+    fr, fref = np.linalg.norm(rec["friction_N"], axis=1), np.linalg.norm(ref["friction_N"], axis=1)
+    dev["w_hmin"] = abs(rec["hmin_m"].min() / ref["hmin_m"].min() - 1)
+    dev["w_pmax"] = abs(rec["pmax_Pa"].max() / ref["pmax_Pa"].max() - 1)
+    dev["w_friction"] = abs(tmean(rec, fr) / tmean(ref, fref) - 1)
     return dev
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--grid", type=int, default=None, help="grid intervals (default: the config default)")
-    ap.add_argument("--full-cycle", action="store_true", help="also one whole cycle per velocity model")
-    ap.add_argument("--massless-span", type=float, default=0.02, help="window length, s")
-    ap.add_argument("--inertial-span", type=float, default=0.002, help="window length, s")
+    ap.add_argument("--full-cycle", action="store_true", help="also one whole massless cycle per velocity model")
+    ap.add_argument("--span", type=float, default=0.02, help="window length of the massless and paper rows, s")
+    ap.add_argument("--near-span", type=float, default=0.002, help="window of the near-equilibrium inertial rows, s")
+    ap.add_argument("--only", choices=("massless", "paper", "near"), action="append", default=None,
+                    help="run only these sections (repeatable)")
     ap.add_argument("--out", default=None, help="also write the tables as Markdown")
     args = ap.parse_args(argv)
     base = []
     if args.grid:
         base = [f"grid.n_theta={args.grid}", f"grid.n_phi={args.grid}"]
     cfg0 = load_config(overrides=tuple(base))
-    c = cfg0.geometry.c_m
     n = cfg0.grid.n_theta
+    _count_cycles()
     # warm numba's cache before timing anything
     simulate(load_config(overrides=tuple(base)), t_end_s=1e-4)
-    simulate(load_config(preset="paper", overrides=tuple(base) + ("initial.mode='equilibrium'",)), t_end_s=2e-6)
+    simulate(load_config(preset="paper", overrides=tuple(base)), t_end_s=2e-6)
 
     naive_m = ["integrator.warm_start=false", "integrator.reuse_jacobian=false", "integrator.film_tol=1e-8",
                "integrator.h_max_s=2e-3"]
-    levers_m = [("naive: cold converged solve per stage, fresh Jacobian, h <= 2 ms", naive_m),
-                ("+ warm start per stage", naive_m[1:]),
-                ("+ film_tol 1e-6", naive_m[1:2] + naive_m[3:]),
-                ("+ Broyden Jacobian reuse", naive_m[3:]),
+    # (Broyden before film_tol: a fresh finite-difference Jacobian at film_tol 1e-6 is
+    # noise, its perturbed solves need no cycle, and Newton stalls: measured 3x slower)
+    massless = [("naive: cold converged solve per stage, fresh Jacobian, h <= 2 ms", naive_m),
+                ("+ warm start per stage (extrapolated in time)", naive_m[1:]),
+                ("+ Broyden Jacobian reuse", naive_m[2:]),
+                ("+ film_tol 1e-6 (= massless default)", naive_m[3:]),
                 ("+ h <= 5 ms (= default)", [])]
-    naive_i = ["dynamics.mode='inertial'", "film.squeeze=false", "integrator.warm_start=false",
-               "integrator.film_tol=1e-8", "integrator.force_reuse=false"]
-    levers_i = [("inertial naive: cold converged solve per stage", naive_i),
-                ("inertial + warm start", naive_i[:2] + naive_i[3:]),
-                ("inertial + film_tol 1e-6", naive_i[:2] + naive_i[4:]),
-                ("inertial + force reuse (Broyden, 4 of 6 stages predicted; = default)", naive_i[:2])]
+    paper = ["film.velocity_model='modified'"]
+    naive_p = paper + ["integrator.warm_start=false", "integrator.film_tol=1e-8", "integrator.force_reuse=false",
+                       "integrator.rule='standard'", "integrator.warm_extrapolation=false"]
+    inertial = [("naive: cold converged solve per stage, standard step rule, no reuse", naive_p),
+                ("+ warm start per stage", naive_p[:1] + naive_p[2:]),
+                ("+ film_tol 1e-6", naive_p[:1] + ["integrator.film_tol=1e-6"] + naive_p[3:]),
+                ("+ film_tol 1e-4 (= inertial default)", naive_p[:1] + naive_p[3:]),
+                ("+ PI step control", naive_p[:1] + naive_p[3:4] + naive_p[5:]),
+                ("+ warm start extrapolated in time", naive_p[:1] + naive_p[3:4]),
+                ("+ force reuse with back-off (= default)", paper),
+                ("default at atol / 10 (the integrator's own error)",
+                 paper + ["integrator.atol_position_m=1e-10", "integrator.atol_velocity_mps=1e-5"])]
+    near = ["dynamics.mode='inertial'", "film.squeeze=false"]
+    near_rows = [("inertial near equilibrium, reuse off", near + ["integrator.force_reuse=false"]),
+                 ("+ force reuse (Broyden, 4 of 6 stages predicted; = default)", near)]
+    sections = [("massless", "default", massless, args.span, WINDOWS),
+                ("paper", "paper", inertial, args.span, WINDOWS),
+                ("near", "default", near_rows, args.near_span, {"heel-strike": WINDOWS["heel-strike"]})]
     rows = []
-    profile_text = ""
-    for mode, levers, span in (("massless", levers_m, args.massless_span), ("inertial", levers_i, args.inertial_span)):
-        for wname, t0 in WINDOWS.items():
+    profiles = {}
+    for sec, preset, levers, span, windows in sections:
+        if args.only and sec not in args.only:
+            continue
+        for wname, t0 in windows.items():
             ref = None
-            for label, ov in levers:
-                prof = None
-                if mode == "massless" and wname == "heel-strike" and label.startswith("+ h <= 5"):
-                    prof = cProfile.Profile()
-                    prof.enable()
-                cfg, out, wall = run_case(base + ov, t0, span)
-                if prof is not None:
-                    prof.disable()
-                    sio = io.StringIO()
-                    st = pstats.Stats(prof, stream=sio)
-                    st.sort_stats("tottime").print_stats(8)
-                    total = sum(v[2] for v in st.stats.values())
-                    lines = ["| function | share of run time |", "|---|---|"]
-                    for (fn, line, name), v in sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:8]:
-                        lines.append(f"| {name} ({fn.split('/')[-1]}:{line}) | {100 * v[2] / total:.1f} % |")
-                    profile_text = "\n".join(lines)
+            for k, (label, ov) in enumerate(levers):
+                prof = wname == "heel-strike" and "= default" in label and sec in ("massless", "paper")
+                cfg, out, wall, cycles, pr = run_case(preset, base + ov, t0, span, profile=prof)
+                if pr is not None:
+                    profiles[sec] = profile_table(pr)
                 rec = out.records
                 if out.status != "completed":
                     label += f" [{out.status}]"
                 if ref is None:
                     ref = rec
-                dev = deviations(rec, ref, c) if rec is not ref else {k: 0.0 for k in ("hmin", "pmax", "friction", "e")}
-                simulated = out.t_end_s - t0
-                rows.append(dict(mode=mode, window=wname, lever=label, wall_per_ms=wall / (simulated * 1e3),
-                                 steps=out.steps / simulated, stages=6 * (out.steps + out.rejected) / simulated,
-                                 solves=out.film_solves / simulated, dev=dev, wall=wall))
-                print(f"{mode:9s} {wname:12s} {label:62s} {wall / (simulated * 1e3):8.3f} s/ms  "
-                      f"solves {out.film_solves:6d}  dev e {dev['e']:.1e} hmin {dev['hmin']:.1e}", flush=True)
+                dev = deviations(rec, ref) if rec is not ref else dict.fromkeys(("hmin", "pmax", "friction", "e", "e_nm", "w_hmin", "w_pmax", "w_friction"), 0.0)
+                sim = out.t_end_s - t0
+                rows.append(dict(mode=sec, window=wname, lever=label, wall_per_ms=wall / (sim * 1e3),
+                                 steps=out.steps / sim, stages=6 * (out.steps + out.rejected) / sim,
+                                 rejected=out.rejected, solves=out.film_solves / sim, cycles=cycles / sim,
+                                 dev=dev, wall=wall))
+                r = rows[-1]
+                print(f"{sec:8s} {wname:11s} {label:64s} {r['wall_per_ms']:8.3f} s/ms  solves/s {r['solves']:9.0f} "
+                      f"cyc/solve {cycles / max(out.film_solves, 1):.2f}  dev e {dev['e_nm']:.2f} nm hmin {dev['hmin']:.1e}",
+                      flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     md = [f"# hipmj bench_gait: grid {n} x {cfg0.grid.n_phi}, {time.strftime('%Y-%m-%d %H:%M')}", "",
-          "| mode | window | lever | wall s per sim. ms | steps/s | stages/s | film solves/s | max dev e | hmin | pmax | friction |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| mode | window | lever | wall s per sim. ms | steps/s | stages/s | rejected | film solves/s | V-cycles/s | "
+          "max dev e (nm) | e | hmin | pmax | friction | window min hmin | window max pmax | window mean friction |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         d = r["dev"]
         md.append(f"| {r['mode']} | {r['window']} | {r['lever']} | {r['wall_per_ms']:.4f} | {r['steps']:.0f} | "
-                  f"{r['stages']:.0f} | {r['solves']:.0f} | {d['e']:.1e} | {d['hmin']:.1e} | {d['pmax']:.1e} | {d['friction']:.1e} |")
-    md += ["", "Deviations: largest difference from the naive row of the same window, relative to the "
-           "reference's range (hmin, pmax, friction) or to |e| (e).", "",
-           f"Peak memory (max RSS of this process): {peak_mb:.0f} MB", "",
-           "Profile of the default massless heel-strike window (share of run time spent in each function itself, top 8):", "", profile_text]
+                  f"{r['stages']:.0f} | {r['rejected']} | {r['solves']:.0f} | {r['cycles']:.0f} | {d['e_nm']:.2f} | "
+                  f"{d['e']:.1e} | {d['hmin']:.1e} | {d['pmax']:.1e} | {d['friction']:.1e} | {d['w_hmin']:.1e} | "
+                  f"{d['w_pmax']:.1e} | {d['w_friction']:.1e} |")
+    md += ["", "Deviations from the naive row of the same window: the largest pointwise difference "
+           "(records interpolated linearly to the reference's times), relative to the reference's largest "
+           "value (hmin, pmax, friction) or smallest |e| (e), e also in nm; and the relative difference of "
+           "the window's thinnest film, highest pressure and time-mean friction. The 'atol / 10' row "
+           "measures what the integrator's own tolerance allows.", "",
+           f"Peak memory (max RSS of this process): {peak_mb:.0f} MB"]
+    for sec, text in profiles.items():
+        md += ["", f"Profile of the default {sec} heel-strike window (own time per function, top 10):", "", text]
     if args.full_cycle:
         md += ["", "## One walking cycle, default massless mode", "",
                "| velocity model | wall s | film solves | steps | status |", "|---|---|---|---|---|"]
         for m in ("goenka-booker", "modified"):
             cfg = load_config(overrides=tuple(base) + (f"film.velocity_model='{m}'",))
             t = time.perf_counter()
-            out = simulate(cfg, t_end_s=1.1)
+            out = simulate(cfg, t_end_s=Loading(cfg).period_s)
             md.append(f"| {m} | {time.perf_counter() - t:.1f} | {out.film_solves} | {out.steps} | {out.status} |")
             print(md[-1], flush=True)
-        inert = [r for r in rows if r["mode"] == "inertial" and ("film_tol" in r["lever"] or "reuse" in r["lever"])]
-        for r in inert:
-            md.append(f"| {r['lever'].split(' (')[0]} ({r['window']} rate x 1100 ms, estimate) | {r['wall_per_ms'] * 1100:.0f} | "
-                      f"{r['solves'] * 1.1:.0f} | {r['steps'] * 1.1:.0f} | estimate |")
     text = "\n".join(md)
     print("\n" + text)
     if args.out:

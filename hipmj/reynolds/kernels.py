@@ -504,20 +504,27 @@ def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, ou
     out[9]    pmax (Pa), out[10], out[11] its theta, phi node index, out[12] number of
               cavitated interior nodes (p == 0)
     """
-    for k in range(13):
-        out[k] = 0.0
+    # scalar accumulators and reciprocals hoisted out of the node loop
+    f0x = f0y = f0z = 0.0
+    f1x = f1y = f1z = 0.0
+    tqx = tqy = tqz = 0.0
     pmax = -1.0
     imax = 0
     jmax = 0
     ncav = 0
-    w0 = dt * dp
+    w0 = dt * dp * Rc * Rc
+    i2dt = 0.5 / dt
+    i2dp = 0.5 / dp
+    h2r = 0.5 / Rc
+    ex, ey, ez = e[0], e[1], e[2]
     for i in range(n_i):
         wi = 0.5 if (i == 0 or i == n_i - 1) else 1.0
         s = st[i]
         cth = ct[i]
+        row = i * n_j
         for j in range(n_j):
             wj = 0.5 if (j == 0 or j == n_j - 1) else 1.0
-            idx = i * n_j + j
+            idx = row + j
             pij = p[idx]
             if pij > pmax:
                 pmax = pij
@@ -525,44 +532,58 @@ def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, c, mu, e, p, ut, up, ou
                 jmax = j
             if 0 < i < n_i - 1 and 0 < j < n_j - 1 and pij <= 0.0:
                 ncav += 1
-            erx = s * cp[j]
-            ery = s * sp[j]
+            spj = sp[j]
+            cpj = cp[j]
+            erx = s * cpj
+            ery = s * spj
             erz = cth
-            w = wi * wj * w0 * Rc * Rc
+            w = wi * wj * w0
             # pressure force
             ws = w * s
-            out[0] -= pij * erx * ws
-            out[1] -= pij * ery * ws
-            out[2] -= pij * erz * ws
+            f0x -= pij * erx * ws
+            f0y -= pij * ery * ws
+            f0z -= pij * erz * ws
             # shear stress on the head surface (Eqs. 17-18) times sin(theta)
-            h = max(c - (e[0] * erx + e[1] * ery + e[2] * erz), hfloor)
+            h = max(c - (ex * erx + ey * ery + ez * erz), hfloor)
             if i == 0:
-                dpt = (-3.0 * p[idx] + 4.0 * p[idx + n_j] - p[idx + 2 * n_j]) / (2.0 * dt)
+                dpt = (-3.0 * pij + 4.0 * p[idx + n_j] - p[idx + 2 * n_j]) * i2dt
             elif i == n_i - 1:
-                dpt = (3.0 * p[idx] - 4.0 * p[idx - n_j] + p[idx - 2 * n_j]) / (2.0 * dt)
+                dpt = (3.0 * pij - 4.0 * p[idx - n_j] + p[idx - 2 * n_j]) * i2dt
             else:
-                dpt = (p[idx + n_j] - p[idx - n_j]) / (2.0 * dt)
+                dpt = (p[idx + n_j] - p[idx - n_j]) * i2dt
             if j == 0:
-                dpp = (-3.0 * p[idx] + 4.0 * p[idx + 1] - p[idx + 2]) / (2.0 * dp)
+                dpp = (-3.0 * pij + 4.0 * p[idx + 1] - p[idx + 2]) * i2dp
             elif j == n_j - 1:
-                dpp = (3.0 * p[idx] - 4.0 * p[idx - 1] + p[idx - 2]) / (2.0 * dp)
+                dpp = (3.0 * pij - 4.0 * p[idx - 1] + p[idx - 2]) * i2dp
             else:
-                dpp = (p[idx + 1] - p[idx - 1]) / (2.0 * dp)
-            tt_s = mu * ut[idx] / h * s + h / (2.0 * Rc) * dpt * s  # tau_theta sin t
-            tp_s = mu * up[idx] / h * s + h / (2.0 * Rc) * dpp      # tau_phi sin t
+                dpp = (p[idx + 1] - p[idx - 1]) * i2dp
+            muh = mu / h
+            hh = h * h2r
+            tt_s = (muh * ut[idx] + hh * dpt) * s   # tau_theta sin t
+            tp_s = muh * up[idx] * s + hh * dpp     # tau_phi sin t
             # e_theta = (ct cp, ct sp, -st), e_phi = (-sp, cp, 0)
-            fx = -w * (tt_s * cth * cp[j] - tp_s * sp[j])
-            fy = -w * (tt_s * cth * sp[j] + tp_s * cp[j])
-            fz = -w * (-tt_s * s)
-            out[3] += fx
-            out[4] += fy
-            out[5] += fz
-            ax = (Rc - h) * erx - e[0]
-            ay = (Rc - h) * ery - e[1]
-            az = (Rc - h) * erz - e[2]
-            out[6] += ay * fz - az * fy
-            out[7] += az * fx - ax * fz
-            out[8] += ax * fy - ay * fx
+            fx = -w * (tt_s * cth * cpj - tp_s * spj)
+            fy = -w * (tt_s * cth * spj + tp_s * cpj)
+            fz = w * tt_s * s
+            f1x += fx
+            f1y += fy
+            f1z += fz
+            rh = Rc - h
+            ax = rh * erx - ex
+            ay = rh * ery - ey
+            az = rh * erz - ez
+            tqx += ay * fz - az * fy
+            tqy += az * fx - ax * fz
+            tqz += ax * fy - ay * fx
+    out[0] = f0x
+    out[1] = f0y
+    out[2] = f0z
+    out[3] = f1x
+    out[4] = f1y
+    out[5] = f1z
+    out[6] = tqx
+    out[7] = tqy
+    out[8] = tqz
     out[9] = pmax
     out[10] = imax
     out[11] = jmax
