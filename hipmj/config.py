@@ -257,7 +257,9 @@ class Integrator:
     predict the force at the other four from a Broyden-updated Jacobian; a step whose
     stage-4 prediction misses the solved force by more than reuse_rtol (relative to the
     larger of |F| and the load) is rejected and retried, and the next 20 steps solve the film
-    at every stage."""
+    at every stage (40, 80, ... up to 5120 after misses in quick succession). reuse_rtol 3e-4:
+    near equilibrium at heel strike the window's highest pressure then stays within 0.7 % of
+    a run without reuse (1e-3: 2.1 %, for 5 % more speed; scripts/bench_gait.py)."""
     atol_position_m: float = 1e-9
     atol_velocity_mps: float = 1e-4
     rtol: float = 0.0
@@ -273,7 +275,7 @@ class Integrator:
     warm_extrapolation: bool = True
     reuse_jacobian: bool = True
     force_reuse: bool = True
-    reuse_rtol: float = 1e-3
+    reuse_rtol: float = 3e-4
 
     def film_tolerance(self, mode: str) -> float:
         """The film solver's tolerance inside a run of dynamics mode `mode`."""

@@ -75,6 +75,12 @@ def profile_table(prof, top=10):
     lines = ["| function | share of run time (own time) |", "|---|---|"]
     for (fn, line, name), v in sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:top]:
         lines.append(f"| {name} ({fn.split('/')[-1]}:{line}) | {100 * v[2] / total:.1f} % |")
+    # everything outside the film solves: integrator, dynamics, MuJoCo, gait, Python glue
+    in_film = sum(v[3] for (fn, line, name), v in st.stats.items() if fn.endswith("film.py") and name == "solve")
+    in_kernels = sum(v[2] for (fn, line, name), v in st.stats.items() if fn.endswith("kernels.py"))
+    lines.append(f"| *inside FilmSolver.solve (cumulative)* | {100 * in_film / total:.1f} % |")
+    lines.append(f"| *of which numba kernels* | {100 * in_kernels / total:.1f} % |")
+    lines.append(f"| *outside the film solves (integrator, MuJoCo, dynamics, gait)* | {100 * (1 - in_film / total):.1f} % |")
     return "\n".join(lines)
 
 
@@ -151,7 +157,10 @@ def main(argv=None):
                  paper + ["integrator.atol_position_m=1e-10", "integrator.atol_velocity_mps=1e-5"])]
     near = ["dynamics.mode='inertial'", "film.squeeze=false"]
     near_rows = [("inertial near equilibrium, reuse off", near + ["integrator.force_reuse=false"]),
-                 ("+ force reuse (Broyden, 4 of 6 stages predicted; = default)", near)]
+                 ("+ force reuse (Broyden, stages 1-3 and 5 predicted; = default)", near),
+                 ("reuse off at atol / 10 (the integrator's own error)",
+                  near + ["integrator.force_reuse=false", "integrator.atol_position_m=1e-10",
+                          "integrator.atol_velocity_mps=1e-5"])]
     sections = [("massless", "default", massless, args.span, WINDOWS),
                 ("paper", "paper", inertial, args.span, WINDOWS),
                 ("near", "default", near_rows, args.near_span, {"heel-strike": WINDOWS["heel-strike"]})]
