@@ -517,7 +517,9 @@ PRESETS: dict[str, dict] = {
         "dynamics": {"mode": "inertial"},
         "initial": {"mode": "given", "e_um": [1.4, -5.57, 29.32], "v_mps": [-0.0052, 0.0018, 0.0006],
                     "frame": "anatomical"},
-        "integrator": {"h_initial_s": 1e-6},
+        # force reuse does not pay on the head's orbit (the prediction misses by 4 %, median):
+        # scripts/bench_gait.py measured it 10 % slower at heel strike, even in swing
+        "integrator": {"h_initial_s": 1e-6, "force_reuse": False},
     },
     # the paper's numerics as printed: 0.1 um threshold, halving, no step cap, 250x250
     # (256: the nearest size multigrid can coarsen)

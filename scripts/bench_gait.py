@@ -151,8 +151,8 @@ def main(argv=None):
                 ("+ film_tol 1e-6", naive_p[:1] + ["integrator.film_tol=1e-6"] + naive_p[3:]),
                 ("+ film_tol 1e-4 (= inertial default)", naive_p[:1] + naive_p[3:]),
                 ("+ PI step control", naive_p[:1] + naive_p[3:4] + naive_p[5:]),
-                ("+ warm start extrapolated in time", naive_p[:1] + naive_p[3:4]),
-                ("+ force reuse with back-off (= default)", paper),
+                ("+ warm start extrapolated in time (= the paper preset)", paper),
+                ("+ force reuse with back-off (off in the paper preset)", paper + ["integrator.force_reuse=true"]),
                 ("default at atol / 10 (the integrator's own error)",
                  paper + ["integrator.atol_position_m=1e-10", "integrator.atol_velocity_mps=1e-5"])]
     near = ["dynamics.mode='inertial'", "film.squeeze=false"]
@@ -172,7 +172,7 @@ def main(argv=None):
         for wname, t0 in windows.items():
             ref = None
             for k, (label, ov) in enumerate(levers):
-                prof = wname == "heel-strike" and "= default" in label and sec in ("massless", "paper")
+                prof = wname == "heel-strike" and ("= default" in label or "= the paper preset" in label) and sec in ("massless", "paper")
                 cfg, out, wall, cycles, pr = run_case(preset, base + ov, t0, span, profile=prof)
                 if pr is not None:
                     profiles[sec] = profile_table(pr)

@@ -25,8 +25,8 @@ def main(argv=None) -> int:
                          "default: run both comparisons now")
     ap.add_argument("--no-compare", action="store_true", help="skip section 5")
     ap.add_argument("--paper-until", type=float, default=0.03,
-                    help="simulated end time of the paper-model comparison, s (its inertial steps of "
-                         "~5 us make four cycles take many hours; default 0.03)")
+                    help="simulated end time of the paper-model comparison, s (default 0.03, about a "
+                         "minute; its inertial steps of ~5 us make the four cycles, 4.4, take about 1.5 h)")
     ap.add_argument("--quick", action="store_true", help="coarse grids only")
     a = ap.parse_args(argv)
     from hipmj.validate import write_report

@@ -186,7 +186,7 @@ def test_interrupted_compare_resumes_to_identical_results(tmp_path):
     """Ctrl-C/SIGTERM to a whole `hipmj compare` (both model processes), then
     `hipmj compare --resume DIR`: the same comparison as an uninterrupted one."""
     args = ["--preset", "paper", "--until", "0.003", "--set", "grid.n_theta=32", "--set", "grid.n_phi=32",
-            "--no-progress", "--set", "output.rerun=false"]
+            "--no-progress", "--set", "output.rerun=false", "--set", "integrator.force_reuse=true"]  # its state resumes too
     ref = tmp_path / "ref"
     subprocess.run(_hipmj("compare", *args, "--out", str(ref)), capture_output=True)
     out = tmp_path / "cut"
