@@ -110,7 +110,7 @@ class FilmSolver:
         self.ut_node = np.zeros(n0)
         self.up_node = np.zeros(n0)
         m = int(max(g.nj.max(), g.ni.max()))
-        self._scratch = [np.zeros(m) for _ in range(4)]   # rhs, x, dpr of a line solve (and a spare)
+        self._scratch = [np.zeros(m) for _ in range(3)]   # rhs, x, dpr of a line solve
         self._fac = np.zeros((3, ntot))   # line factorisations kept within a solve (kernels._line_solve)
         self._act = np.zeros(m, np.bool_)
         self._cnt = np.zeros(g.levels, np.int64)
@@ -216,7 +216,7 @@ class FilmSolver:
             g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
             self.aS, self.r, self.pold, opt.cavitation, SMOOTHER_MODES[opt.smoother], opt.pre_sweeps,
             opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol if tol is None else tol,
-            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], self._act, self._fac, s[3])
+            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], self._act, self._fac, s[2])
         self.last_status = (status, cycles, rel)
         self.total_solves += 1
         self.total_cycles += cycles

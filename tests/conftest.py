@@ -69,7 +69,7 @@ def mg_solve_custom(solver, f_fine, tol=1e-10, fmg=False, cav=None):
         solver.aN, solver.aS, solver.r, solver.pold, o.cavitation if cav is None else cav,
         SMOOTHER_MODES[o.smoother], o.pre_sweeps, o.post_sweeps, 1 if o.cycle == "V" else 2,
         o.coarse_sweeps, tol, o.max_cycles, fmg, solver._history, solver._cnt,
-        s[0], s[1], solver._act, solver._fac, s[3])
+        s[0], s[1], solver._act, solver._fac, s[2])
     return solver.p[:N].reshape(g.shape).copy(), status, cycles
 
 

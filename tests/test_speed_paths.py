@@ -28,7 +28,7 @@ def _sweeps(solver, keep, sweeps=6):
         if not keep:
             solver._fac[2, :] = 0.0
         K.smooth(0, n_i, n_j, p, solver.f0, solver.aE, solver.aW, solver.aN, solver.aS, True,
-                 SMOOTHER_MODES["line"], 1, False, s[0], s[1], solver._act, solver._fac, s[3])
+                 SMOOTHER_MODES["line"], 1, False, s[0], s[1], solver._act, solver._fac, s[2])
         out.append(p[: n_i * n_j].copy())
     return out
 
