@@ -134,8 +134,7 @@ class FilmSolver:
         # the kernel writes both components; the unused one goes to a dummy array
         self._vel_theta_faces = th_h + ph_n + (ut, np.empty(ut.shape))
         self._vel_phi_faces = th_n + ph_h + (np.empty(up.shape), up)
-        n_i0, n_j0 = int(g.ni[0]), int(g.nj[0])
-        self._node_trig = (g.sin_theta[:n_i0], g.cos_theta[:n_i0], g.sin_phi[:n_j0], g.cos_phi[:n_j0])
+        self._node_trig = (g.sin_theta[:ni], g.cos_theta[:ni], g.sin_phi[:nj], g.cos_phi[:nj])
         self._ut_node2 = self.ut_node.reshape(g.shape)
         self._up_node2 = self.up_node.reshape(g.shape)
         self.has_solution = False

@@ -267,7 +267,6 @@ class InertialDynamics(DynamicsBase):
         self._reuse_off = 0             # accepted steps left without reuse after a miss
         self._reuse_pause = REUSE_PAUSE # the length of the next pause
         self._reuse_run = 0             # steps since reuse resumed
-        self._film_tol = self.cfg.integrator.film_tolerance("inertial")
         self.predicted_stages = 0
         self.reuse_failures = 0
 
@@ -287,7 +286,7 @@ class InertialDynamics(DynamicsBase):
     def _full(self, e, v):
         # the secant update divides force differences by small displacements: its solves
         # are converged to REUSE_FILM_TOL (at film_tol 1e-4 the noise made 4 of 6 predictions miss)
-        r = self.film(self._t, e, v, self._omega, self._stage, tol=min(self._film_tol, REUSE_FILM_TOL))
+        r = self.film(self._t, e, v, self._omega, self._stage, tol=min(self.solver.options.tol, REUSE_FILM_TOL))
         return r, r.total_N
 
     def _fd_jacobian(self, e, v, F):
