@@ -118,9 +118,11 @@ def solve_film(e_m, v_mps=(0.0, 0.0, 0.0), omega_radps=(0.0, 0.0, 0.0), cfg: Run
     overrides film.squeeze. Returns a `hipmj.film.FilmResult` (force_N, friction_N,
     friction_torque_Nm, hmin_m, pmax_Pa, pressure_Pa, ...; its own copy of the field)."""
     from .film import FilmSolver, FilmState
+    from .reynolds.modifiers import flow_factor_model
     cfg = load_config() if cfg is None else cfg
     sq = cfg.film.squeeze if squeeze is None else bool(squeeze)
-    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, sq, cfg.contact)
+    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, sq, cfg.contact,
+                        flow_factors=flow_factor_model(cfg))
     return solver.solve(FilmState.of(e_m, v_mps, omega_radps), warm=False).copy()
 
 

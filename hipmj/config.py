@@ -355,15 +355,21 @@ class Contact:
     penalty law for carrying on past contact, nothing more. 'greenwood-tripp': the
     Greenwood & Tripp asperity model of hipmj.contact, with the roughness (Rq of each
     surface), E and nu of [bearing] and the pair's asperity parameters (its sigma_m,
-    stiffness_Pa, exponent and friction are not used; film_floor is, times its sigma)."""
+    stiffness_Pa, exponent and friction are not used; film_floor is, times its sigma).
+    flow_factors: 'none' (default, the smooth Reynolds equation) or 'patir-cheng' (the
+    average Reynolds equation of Patir & Cheng with the roughness of [bearing],
+    hipmj.reynolds.modifiers), independent of the contact model."""
     model: str = "none"
     sigma_m: float = 20e-9
     stiffness_Pa: float = 100e6
     exponent: float = 1.5
     friction: float = 0.1
     film_floor: float = 0.05
+    flow_factors: str = "none"
 
     def __post_init__(self):
+        from .reynolds.modifiers import FLOW_FACTOR_MODELS   # the registry (no numba)
+        FLOW_FACTOR_MODELS.check(self.flow_factors)
         names = contact_models()
         if not isinstance(self.model, str) or self.model not in names:
             raise ConfigError("contact.model", f"unknown contact model {self.model!r}", f"choose one of {names}")
@@ -660,6 +666,11 @@ class RunConfig:
             if b.deformation_model != "none":
                 raise ConfigError("bearing.deformation", "contact.model = 'greenwood-tripp' is wired for rigid bulk "
                                   f"surfaces only, not {b.deformation_model!r}", "set bearing.deformation = 'none'")
+        if self.contact.flow_factors != "none" and not self.bearing.combined_Rq_m > 0.0:
+            raise ConfigError("bearing.head_Rq_m", f"contact.flow_factors = {self.contact.flow_factors!r} needs rough "
+                              "surfaces (head_Rq_m and cup_Rq_m are both 0)",
+                              "give the RMS roughness in metres (e.g. 12.5e-9), a named pair such as 'mom', "
+                              "or contact.flow_factors = 'none'")
         cross_check(self)
         modes = dynamics_modes()
         if modes.get(self.dynamics.mode).needs_squeeze and not self.film.squeeze:

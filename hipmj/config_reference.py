@@ -27,6 +27,7 @@ UNITS = (("_per_Pa", "1/Pa"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_Pas", "Pa 
 
 def _registry_names(key: str):
     from .reynolds.smoothers import SMOOTHERS
+    from .reynolds.modifiers import FLOW_FACTOR_MODELS
     from .velocity import VELOCITY_MODELS
     from .viscosity import PIEZOVISCOSITY_MODELS
     from .elastic import DEFORMATION_MODELS
@@ -35,7 +36,8 @@ def _registry_names(key: str):
             "solver.smoother": list(SMOOTHERS), "initial.mode": list(INITIAL_MODES),
             "contact.model": list(contact_models()), "bearing.material": list(MATERIAL_NAMES),
             "bearing.deformation": ["auto", *DEFORMATION_MODELS.names()],
-            "fluid.piezoviscosity": list(PIEZOVISCOSITY_MODELS)}.get(key)
+            "fluid.piezoviscosity": list(PIEZOVISCOSITY_MODELS),
+            "contact.flow_factors": list(FLOW_FACTOR_MODELS)}.get(key)
 
 
 #: section.key -> (meaning, allowed values as the validation enforces them)
@@ -98,8 +100,9 @@ KEY_DOCS: dict[str, tuple[str, str]] = {
     "output.field_interval_s": ("simulated time between pressure-field snapshots (Rerun)", "> 0"),
     "output.rerun": ("write the Rerun recording run.rrd", "true, false"),
     "output.plots": ("write the PNG plots", "true, false"),
-    "fluid.piezoviscosity": ("pressure-viscosity law (EHL solver only; mineral-oil laws, none established "
-                             "for synovial fluid)", ""),
+    "fluid.piezoviscosity": ("pressure-viscosity law: mu(p) in the Reynolds coefficients (rigid and EHL "
+                             "solves) and the shear stress; mineral-oil laws, none established for synovial "
+                             "fluid", ""),
     "fluid.alpha_per_Pa": ("pressure-viscosity coefficient of 'barus'/'roelands' (0 with 'none')",
                            "0 to 1e-7; > 0 exactly when piezoviscosity is not 'none'"),
     "contact.model": ("what happens when the gap closes: stop (none), the penalty law (asperity, "
@@ -126,6 +129,8 @@ KEY_DOCS: dict[str, tuple[str, str]] = {
     "contact.exponent": ("exponent of the contact law", "> 0"),
     "contact.friction": ("Coulomb (boundary) friction coefficient", ">= 0"),
     "contact.film_floor": ("Reynolds film floor, a fraction of sigma_m", "(0, 1]"),
+    "contact.flow_factors": ("flow factors of rough surfaces in the Reynolds equation (patir-cheng: "
+                             "pressure and shear flow factors, sigma from bearing.head_Rq_m / cup_Rq_m)", ""),
 }
 
 

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from .elastic.summary import elastic_outputs
 from .elastic import get_deformation_model
+from .config import Contact
 from .film import FilmSolver
+from .reynolds.modifiers import flow_factor_model
 
 
 def bearing_deformation(cfg):
@@ -27,9 +29,11 @@ def film_solver(cfg, squeeze: bool = False) -> FilmSolver:
     """The FilmSolver of a RunConfig: geometry, fluid, grid, solver options and velocity
     model of cfg (no asperity contact, as the film and equilibrium commands always had); the
     surfaces of cfg.bearing: rigid as always, or the deformation model of the bearing
-    (hipmj.elastic) in the coupled EHL solver."""
+    (hipmj.elastic) in the coupled EHL solver; the Reynolds equation of cfg (its
+    contact.flow_factors with the [bearing] roughness, its fluid.piezoviscosity)."""
     return FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, squeeze,
-                      deformation=bearing_deformation(cfg))
+                      Contact(flow_factors=cfg.contact.flow_factors), deformation=bearing_deformation(cfg),
+                      flow_factors=flow_factor_model(cfg))
 
 
 def film_outputs(cfg, solver: FilmSolver, result, e_m, omega_radps) -> dict:

@@ -19,6 +19,7 @@ from .contact import kernels as CK
 from .reynolds import kernels as K
 from .reynolds.ehl import EHLCycle
 from .reynolds.film_thickness import FilmField
+from .reynolds.modifiers import kernel_modifiers
 from .velocity import get_velocity_model
 
 
@@ -94,6 +95,8 @@ _EPS = float(np.finfo(float).eps)
 #: elastic surfaces: the film the Reynolds equation sees during the iterations is floored at
 #: this fraction of the clearance (a converged film on the floor is dry contact)
 EHL_FLOOR_REL = 1e-6
+#: piezoviscous rigid solves: multigrid cycles between two assemblies with mu(p) (FilmSolver._solve_rigid)
+PIEZO_CYCLES_PER_PASS = 1
 #: SolverOptions.smoother -> the `line` mode argument of kernels.smooth (the smoother registry)
 from .reynolds.smoothers import SMOOTHERS as SMOOTHER_MODES  # noqa: E402
 
@@ -111,13 +114,29 @@ class FilmSolver:
     by contact.model = "greenwood-tripp" (hipmj.contact.asperity_model(cfg) builds it from
     [bearing]): the asperities carry p_a(h) at every node of the one film field beside the
     fluid, which sees max(h, contact.film_floor * sigma) (TODO: the Wu-Zheng average gap);
-    rigid surfaces only for now (the asperity pressure is not yet in the EHL deformation)."""
+    rigid surfaces only for now (the asperity pressure is not yet in the EHL deformation).
+
+    flow_factors: the hipmj.reynolds.modifiers.FlowFactors of the bearing, needed by
+    contact.flow_factors other than 'none' (hipmj.reynolds.modifiers.flow_factor_model(cfg)
+    builds it from [bearing]): the average Reynolds equation of rough surfaces. The fluid's
+    piezoviscosity law (fluid.piezoviscosity) is read from `fluid`. Both modify the one
+    assembly (kernels.assemble_level) of the rigid and the EHL paths (`mods`)."""
 
     def __init__(self, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),
                  grid: GridSpec = GridSpec(), options: SolverOptions = SolverOptions(),
                  velocity_model: str = "goenka-booker", squeeze: bool = False, contact: Contact = Contact(),
-                 deformation=None, asperities=None):
+                 deformation=None, asperities=None, flow_factors=None):
         self.geometry = geometry
+        if contact.flow_factors != "none" and flow_factors is None:
+            raise ConfigError("contact.flow_factors", f"{contact.flow_factors!r} needs the bearing's roughness",
+                              "pass flow_factors=hipmj.reynolds.modifiers.flow_factor_model(cfg) (from [bearing])")
+        if flow_factors is not None and flow_factors.model != contact.flow_factors:
+            raise ConfigError("contact.flow_factors", f"the solver's contact.flow_factors is {contact.flow_factors!r}, "
+                              f"the flow factors passed are {flow_factors.model!r}", "pass the same model in both")
+        self.flow_factors = flow_factors
+        #: the coefficient modifiers of kernels.assemble_level (flow factors, piezoviscosity)
+        self.mods = kernel_modifiers(fluid, flow_factors)
+        self.piezoviscous = fluid.piezoviscosity != "none"
         self.contact = contact
         self._contact_on = contact.model != "none"   # the run may go on past h = 0
         self._asperities = None
@@ -160,6 +179,7 @@ class FilmSolver:
         self._act = np.zeros(m, np.bool_)
         self._cnt = np.zeros(g.levels, np.int64)
         self._history = np.zeros(options.max_cycles + 1)
+        self._pass_history = np.zeros(options.max_cycles + 1)   # piezoviscous rigid solves
         self._integrals = np.zeros(13)
         self._e = np.zeros(3)
         self._v = np.zeros(3)
@@ -234,16 +254,19 @@ class FilmSolver:
             raise FilmRupture(f"film rupture: |e| = {np.linalg.norm(state.e_m) * 1e6:.4f} um reaches the clearance "
                               f"c = {c * 1e6:.4f} um (hmin = {hmin * 1e6:.4g} um)", state=state)
 
-    def _solve_rigid(self, warm, tol):
-        """The rigid multigrid (kernels.mg_solve) on the coefficients of the film field."""
-        g, opt, fl = self.grid, self.options, self.film
-        Rc, c, mu = self.geometry.Rc_m, self.geometry.c_m, self.fluid.mu_Pas
+    def _assemble_rigid(self):
+        """Coefficients and f0 of every level from the film field (and, with a
+        piezoviscosity law, the pressure in the workspace carried down to every level)."""
+        g, fl = self.grid, self.film
+        Rc, c = self.geometry.Rc_m, self.geometry.c_m
         e, v = self._e, self._v
         ex, ey, ez = float(e[0]), float(e[1]), float(e[2])
+        if self.piezoviscous:
+            K.inject_levels(g.levels, g.ni, g.nj, g.node_offset, self.p)
         K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.sin_theta,
-                          g.sin_theta_half, g.dtheta, g.dphi, Rc, mu, self.squeeze, self.ut_face,
+                          g.sin_theta_half, g.dtheta, g.dphi, Rc, self.fluid.mu_Pas, self.squeeze, self.ut_face,
                           self.up_face, fl.h_theta, fl.h_phi, fl.dhdt,
-                          self.aE, self.aW, self.aN, self.aS, self.f0, self.film_floor_m)
+                          self.aE, self.aW, self.aN, self.aS, self.f0, self.film_floor_m, self.p, self.mods)
         # A right-hand side that is zero up to round-off (e.g. a concentric head, where
         # the wedge terms cancel exactly in exact arithmetic) has the exact solution p = 0;
         # "solving" the round-off noise to a relative tolerance is meaningless and the
@@ -256,15 +279,46 @@ class FilmSolver:
                   + (Rc * Rc * vn if self.squeeze else 0.0))
         if math.sqrt(K.norm2(0, n0, self.f0)) <= 64.0 * _EPS * fscale * math.sqrt(n0):
             self.f0[:] = 0.0
+
+    def _mg_solve(self, fmg, tol, max_cycles):
+        g, opt, s = self.grid, self.options, self._scratch
+        return K.mg_solve(
+            g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
+            self.aS, self.r, self.pold, opt.cavitation, SMOOTHER_MODES[opt.smoother], opt.pre_sweeps,
+            opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, tol, max_cycles, fmg,
+            self._history, self._cnt, s[0], s[1], self._act, self._fac, s[2])
+
+    def _solve_rigid(self, warm, tol):
+        """The rigid multigrid (kernels.mg_solve) on the coefficients of the film field.
+
+        With a piezoviscosity law the coefficients depend on the pressure: assembly with
+        mu(p) of the current iterate and PIEZO_CYCLES_PER_PASS multigrid cycles alternate
+        (coefficients lagged by one pass) until a fresh assembly finds the iterate within
+        `tol` (the relative residual of the nonlinear problem), at most options.max_cycles
+        cycles in all. The residual history then holds the residual after each cycle against
+        the coefficients of its pass."""
+        opt = self.options
+        tol = opt.tol if tol is None else tol
+        self._assemble_rigid()
         fmg = not (warm and self.has_solution) and opt.full_multigrid
         if not (warm and self.has_solution) and not opt.full_multigrid:
             self.p[:] = 0.0
-        s = self._scratch
-        status, cycles, rel, work = K.mg_solve(
-            g.levels, g.ni, g.nj, g.node_offset, self.p, self.f, self.f0, self.aE, self.aW, self.aN,
-            self.aS, self.r, self.pold, opt.cavitation, SMOOTHER_MODES[opt.smoother], opt.pre_sweeps,
-            opt.post_sweeps, 1 if opt.cycle == "V" else 2, opt.coarse_sweeps, opt.tol if tol is None else tol,
-            opt.max_cycles, fmg, self._history, self._cnt, s[0], s[1], self._act, self._fac, s[2])
+        if not self.piezoviscous:
+            return self._mg_solve(fmg, tol, opt.max_cycles)
+        # the isoviscous start of a cold solve: full multigrid on mu0 (p = 0)
+        status, cycles, rel, work = self._mg_solve(fmg, tol, PIEZO_CYCLES_PER_PASS)
+        hist = self._pass_history
+        hist[:cycles] = self._history[:cycles]
+        while status != 2:
+            self._assemble_rigid()   # mu(p) at the faces of the new iterate
+            left = opt.max_cycles - cycles
+            status, c, rel, w = self._mg_solve(False, tol, min(PIEZO_CYCLES_PER_PASS, max(left, 0)))
+            hist[cycles:cycles + c] = self._history[:c]
+            cycles += c
+            work += w
+            if c == 0:   # the fresh coefficients accept the iterate (status 0), or no cycles are left (1)
+                break
+        self._history[:] = hist
         return status, cycles, rel, work
 
     # ------------------------------------------------------------------ solve
@@ -337,7 +391,7 @@ class FilmSolver:
         nj0 = int(g.nj[0])
         K.film_integrals(int(g.ni[0]), nj0, g.sin_theta[: g.ni[0]], g.cos_theta[: g.ni[0]],
                          g.sin_phi[:nj0], g.cos_phi[:nj0], g.dtheta[0], g.dphi[0], Rc, fl.h_node, mu, e,
-                         self.p[:n0], self.ut_node, self.up_node, out, hfloor)
+                         self.p[:n0], self.ut_node, self.up_node, out, hfloor, self.mods)
         co = self._contact_out
         ao = self._asperity_out
         if self._asperities is not None:   # Greenwood-Tripp on the one film field

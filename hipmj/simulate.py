@@ -29,6 +29,7 @@ from .integrate import AdaptiveCashKarp, StepControl, StepSizeUnderflow
 from .loading import ConstantLoading, Loading
 from .model import HipModel, load_model
 from .records import RECORD_DTYPE, StageRecord
+from .reynolds.modifiers import flow_factor_model
 
 __all__ = ["simulate", "build", "prepare", "Prepared", "end_time", "initial_state", "RunOutcome", "Loading",
            "ConstantLoading"]
@@ -59,7 +60,8 @@ def build(cfg: RunConfig, model_path=None, loading=None):
     from dataclasses import replace as _replace
     solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, _replace(cfg.solver, tol=cfg.integrator.film_tolerance(cfg.dynamics.mode)),
                         cfg.film.velocity_model, cfg.film.squeeze, cfg.contact,
-                        deformation=bearing_deformation(cfg), asperities=asperity_model(cfg))
+                        deformation=bearing_deformation(cfg), asperities=asperity_model(cfg),
+                        flow_factors=flow_factor_model(cfg))
     g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
     hip = load_model(model_path, head_mass_kg=cfg.dynamics.head_mass_kg, gravity_grid=g_grid)
     dyn = DYNAMICS_MODES.get(cfg.dynamics.mode)(cfg, loading, solver, hip)
@@ -97,7 +99,8 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
     # the steady solve differentiates the film force: it uses the tight single-solve tolerance
     # the run's contact model carries its share of the steady load too
     steady = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, False,
-                        cfg.contact, deformation=bearing_deformation(cfg), asperities=asperity_model(cfg))
+                        cfg.contact, deformation=bearing_deformation(cfg), asperities=asperity_model(cfg),
+                        flow_factors=flow_factor_model(cfg))
     try:
         eq = steady_equilibrium(steady, W, omega, penetration_m=contact_reach_m(cfg))
     except EquilibriumError as ex:

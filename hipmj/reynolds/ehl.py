@@ -162,7 +162,7 @@ class EHLCycle:
         K.assemble_level(l, g.ni, g.nj, g.node_offset, g.theta_offset, g.sin_theta, g.sin_theta_half,
                          g.dtheta, g.dphi, s.geometry.Rc_m, s.fluid.mu_Pas, s.squeeze, s.ut_face,
                          s.up_face, fl.h_theta, fl.h_phi, fl.dhdt, s.aE, s.aW, s.aN, s.aS, s.f0,
-                         self.hfloor)
+                         self.hfloor, s.p, s.mods)
         if self.xi > 0.0 and g.ni[l] >= MIN_SWITCH_NODES:
             self.nflag[l] = K.ehl_flag_upwind(l, g.ni, g.nj, g.node_offset, g.theta_offset, g.sin_theta_half,
                                               g.dtheta, g.dphi, s.geometry.Rc_m, s.ut_face, s.up_face,

@@ -23,8 +23,13 @@ theta-face array holds face i+1/2, column j of a phi-face array holds face j+1/2
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
+
+from ..contact.kernels import pressure_flow_factor, shear_flow_factor
+from ..viscosity import ROELANDS_P_REF_PA
 
 
 # --------------------------------------------------------------------------- film thickness
@@ -101,12 +106,39 @@ def min_field(o, n_i, n_j, h):
 
 # --------------------------------------------------------------------------- assembly
 @njit(cache=True)
+def viscosity_ratio(law, p, alpha, g, Z):
+    """mu(p) / mu0 of the piezoviscosity law `law` at pressure p (Pa): 0 isoviscous (1),
+    1 Barus exp(alpha p), 2 Roelands exp(g ((1 + p / p_r)^Z - 1)) with g = ln mu0 + 9.67,
+    Z = alpha p_r / g (hipmj.viscosity has the same laws in numpy)."""
+    if law == 1:
+        return math.exp(alpha * p)
+    if law == 2:
+        return math.exp(g * ((1.0 + p / ROELANDS_P_REF_PA) ** Z - 1.0))
+    return 1.0
+
+
+@njit(cache=True)
 def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut_face, up_face,
-                   h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor):
+                   h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor, p, mods):
     """Coefficients and native right-hand side of level l from the film field (rows of
-    rim nodes are zero). hfloor: the film thickness the Reynolds equation sees is
-    max(h, hfloor); 0 unless the asperity-contact model is on (it then replaces the film
-    where asperities touch) or the surfaces deform (a tiny floor during iterations)."""
+    rim nodes are zero): the one place the Reynolds coefficients are assembled (rigid and
+    EHL paths). hfloor: the film thickness the Reynolds equation sees is max(h, hfloor); 0
+    unless the asperity-contact model is on (it then replaces the film where asperities
+    touch) or the surfaces deform (a tiny floor during iterations).
+
+    mods = (flow, inv_sigma, shear_m, law, alpha, g, Z), the coefficient modifiers
+    (hipmj.reynolds.modifiers.kernel_modifiers; all off: (0, 0, 0, 0, 0, 0, 0), the plain
+    equation bit for bit):
+    - flow = 1: Patir & Cheng's average Reynolds equation on isotropic rough surfaces. The
+      face coefficient is multiplied by the pressure flow factor phi_x(h_f / sigma) of the
+      face film (phi_x = phi_theta = phi_phi, gamma = 1), and the wedge flux of a face
+      carries (h_f + shear_m Phi_s(h_f / sigma)) U / 2, shear_m = sigma (Vr_head - Vr_cup)
+      (the shear-flow term (U1 - U2)/2 sigma d phi_s / dx with the cup at rest, U2 = 0, so
+      U1 - U2 = U1 + U2 = the face velocity U of the wedge; inv_sigma = 1 / sigma (1/m).
+    - law = 1 (Barus) or 2 (Roelands): G = h^3 / (12 mu(p_f)) with p_f the mean of the
+      face's two node pressures of the current iterate p (Pa; level l's part is read), mu
+      from viscosity_ratio(law, p_f, alpha, g, Z)."""
+    flow, inv_sig, shear_m, law, alpha, rg, rZ = mods
     k12 = 1.0 / (12.0 * mu)
     n_i = ni[l]
     n_j = nj[l]
@@ -134,14 +166,33 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
             hW = max(h_th[idx - n_j], hfloor)
             hN = max(h_ph[idx], hfloor)
             hS = max(h_ph[idx - 1], hfloor)
-            aE[idx] = sE * hE * hE * hE * cdt
-            aW[idx] = sW * hW * hW * hW * cdt
-            aN[idx] = hN * hN * hN * cdp / s
-            aS[idx] = hS * hS * hS * cdp / s
+            # face modifiers of the Poiseuille coefficients (1: the smooth isoviscous film)
+            gE = gW = gN = gS = 1.0
+            if flow:
+                gE = pressure_flow_factor(hE * inv_sig)
+                gW = pressure_flow_factor(hW * inv_sig)
+                gN = pressure_flow_factor(hN * inv_sig)
+                gS = pressure_flow_factor(hS * inv_sig)
+            if law:
+                pc = p[idx]
+                gE /= viscosity_ratio(law, 0.5 * (pc + p[idx + n_j]), alpha, rg, rZ)
+                gW /= viscosity_ratio(law, 0.5 * (pc + p[idx - n_j]), alpha, rg, rZ)
+                gN /= viscosity_ratio(law, 0.5 * (pc + p[idx + 1]), alpha, rg, rZ)
+                gS /= viscosity_ratio(law, 0.5 * (pc + p[idx - 1]), alpha, rg, rZ)
+            aE[idx] = sE * hE * hE * hE * cdt * gE
+            aW[idx] = sW * hW * hW * hW * cdt * gW
+            aN[idx] = hN * hN * hN * cdp / s * gN
+            aS[idx] = hS * hS * hS * cdp / s * gS
             utE = ut_face[idx]
             utW = ut_face[idx - n_j]
             upN = up_face[idx]
             upS = up_face[idx - 1]
+            if flow and shear_m != 0.0:
+                # Patir & Cheng's shear flow: the face's wedge flux carries sigma Vs Phi_s too
+                hE += shear_m * shear_flow_factor(hE * inv_sig)
+                hW += shear_m * shear_flow_factor(hW * inv_sig)
+                hN += shear_m * shear_flow_factor(hN * inv_sig)
+                hS += shear_m * shear_flow_factor(hS * inv_sig)
             rhs = 0.5 * Rc * ((hE * utE * sE - hW * utW * sW) / dt + (hN * upN - hS * upS) / dp)
             if squeeze:
                 # dh/dt = -(V_Ob . e_r): the squeeze term the paper drops
@@ -151,11 +202,19 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
 
 @njit(cache=True)
 def assemble_levels(L, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut_face, up_face,
-                    h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor):
+                    h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor, p, mods):
     """assemble_level on every level."""
     for l in range(L):
         assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut_face, up_face,
-                       h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor)
+                       h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor, p, mods)
+
+
+@njit(cache=True)
+def inject_levels(L, ni, nj, noff, p):
+    """p on every coarser level = p at the coinciding nodes of the level above (the finest
+    pressure carried down, for coefficients that depend on it)."""
+    for l in range(L - 1):
+        inject(noff[l], nj[l], noff[l + 1], ni[l + 1], nj[l + 1], p)
 
 
 # --------------------------------------------------------------------------- smoothers
@@ -583,14 +642,16 @@ def mg_solve(L, ni, nj, noff, p, f, f0, aE, aW, aN, aS, r, pold, cav, line, nu1,
 
 # --------------------------------------------------------------------------- integrals
 @njit(cache=True)
-def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, h_node, mu, e, p, ut, up, out, hfloor):
+def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, h_node, mu, e, p, ut, up, out, hfloor, mods):
     """Force and friction on the head from the finest-level pressure p (Pa) and surface
     velocity (ut, up) (m/s) at the nodes, trapezoidal rule (second order).
 
     out[0:3]  fluid (pressure) force on the head, N: -Rc^2 int p e_r sin t dt dp (Eq. 16,
               physical sign: away from the thin film)
     out[3:6]  friction force on the head, N: -Rc^2 int tau sin t dt dp (Eqs. 17-22),
-              tau = mu U/h + (h/2) grad p, full-film shear over the whole cup
+              tau = mu U/h + (h/2) grad p, full-film shear over the whole cup, mu = mu(p)
+              at the node with a piezoviscosity law in mods (assemble_level; the flow
+              factors there do not change this smooth-film shear stress)
     out[6:9]  friction torque about the head centre, N m: int ((Rc - h) e_r - e) x dF
     out[9]    pmax (Pa), out[10], out[11] its theta, phi node index, out[12] number of
               cavitated interior nodes (p == 0)
@@ -608,6 +669,7 @@ def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, h_node, mu, e, p, ut, u
     i2dp = 0.5 / dp
     h2r = 0.5 / Rc
     ex, ey, ez = e[0], e[1], e[2]
+    law, alpha, rg, rZ = mods[3], mods[4], mods[5], mods[6]
     for i in range(n_i):
         wi = 0.5 if (i == 0 or i == n_i - 1) else 1.0
         s = st[i]
@@ -648,7 +710,7 @@ def film_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, h_node, mu, e, p, ut, u
                 dpp = (3.0 * pij - 4.0 * p[idx - 1] + p[idx - 2]) * i2dp
             else:
                 dpp = (p[idx + 1] - p[idx - 1]) * i2dp
-            muh = mu / h
+            muh = (mu * viscosity_ratio(law, pij, alpha, rg, rZ) if law else mu) / h
             hh = h * h2r
             tt_s = (muh * ut[idx] + hh * dpt) * s   # tau_theta sin t
             tp_s = muh * up[idx] * s + hh * dpp     # tau_phi sin t
