@@ -97,6 +97,10 @@ _EPS = float(np.finfo(float).eps)
 EHL_FLOOR_REL = 1e-6
 #: piezoviscous rigid solves: multigrid cycles between two assemblies with mu(p) (FilmSolver._solve_rigid)
 PIEZO_CYCLES_PER_PASS = 1
+#: piezoviscous rigid solves: an iterate whose largest mu(p) / mu0 reaches this has run away
+#: (diverged: on rigid surfaces a Barus film exists only while alpha times the isoviscous
+#: peak pressure is below 1, the reduced-pressure transform)
+PIEZO_MAX_RATIO = 1e30
 #: SolverOptions.smoother -> the `line` mode argument of kernels.smooth (the smoother registry)
 from .reynolds.smoothers import SMOOTHERS as SMOOTHER_MODES  # noqa: E402
 
@@ -309,7 +313,12 @@ class FilmSolver:
         status, cycles, rel, work = self._mg_solve(fmg, tol, PIEZO_CYCLES_PER_PASS)
         hist = self._pass_history
         hist[:cycles] = self._history[:cycles]
+        law, alpha, rg, rZ = self.mods[3:7]
+        n0 = int(self.grid.ni[0] * self.grid.nj[0])
         while status != 2:
+            if not K.viscosity_ratio(law, K.max_abs(0, n0, self.p), alpha, rg, rZ) < PIEZO_MAX_RATIO:
+                status = 2   # the iterate runs away (no piezoviscous film at this state)
+                break
             self._assemble_rigid()   # mu(p) at the faces of the new iterate
             left = opt.max_cycles - cycles
             status, c, rel, w = self._mg_solve(False, tol, min(PIEZO_CYCLES_PER_PASS, max(left, 0)))
@@ -320,6 +329,17 @@ class FilmSolver:
                 break
         self._history[:] = hist
         return status, cycles, rel, work
+
+    def _solve_ehl(self, e, v, fmg, tol, hfloor):
+        """The coupled EHL cycle (reynolds/ehl.py). A piezoviscous iterate that runs away
+        until mu(p) overflows (zero coefficients: a division by zero in the line solve) is
+        reported as diverged (status 2)."""
+        try:
+            return self._ehl.solve(e, v, fmg, tol, self.options.max_cycles, self._history, hfloor)
+        except ZeroDivisionError:
+            if not self.piezoviscous:
+                raise
+            return 2, 0, math.inf, 0.0
 
     # ------------------------------------------------------------------ solve
     def solve(self, state: FilmState, warm: bool = True, tol: float | None = None) -> FilmResult:
@@ -365,15 +385,14 @@ class FilmSolver:
                 self.p[:] = 0.0
             hfloor = max(self.film_floor_m, EHL_FLOOR_REL * c)
             tl = opt.tol if tol is None else tol
-            status, cycles, rel, work = ehl.solve(e, v, not (warm and self.has_solution), tl, opt.max_cycles,
-                                                  self._history, hfloor)
+            status, cycles, rel, work = self._solve_ehl(e, v, not (warm and self.has_solution), tl, hfloor)
             if status != 0 and warm and self.has_solution:
                 # a warm start far from the new state (a large step of e) can leave the
                 # stiff coupled problem's basin: start again from full multigrid
                 self.p[:] = 0.0
                 fl.w[:] = 0.0
                 w0 = work + ehl.apply_work
-                status, cycles, rel, work = ehl.solve(e, v, True, tl, opt.max_cycles, self._history, hfloor)
+                status, cycles, rel, work = self._solve_ehl(e, v, True, tl, hfloor)
                 work += w0
             work += ehl.apply_work
         self.last_status = (status, cycles, rel)
@@ -382,6 +401,10 @@ class FilmSolver:
         if status != 0:
             self.has_solution = False
             what = "did not converge" if status == 1 else "diverged"
+            if self.piezoviscous:
+                what += f" with piezoviscosity ({self.fluid.piezoviscosity}, alpha {self.fluid.alpha_per_Pa:g} /Pa"
+                what += ("; rigid surfaces carry a Barus film only while alpha times the isoviscous peak pressure "
+                         "is below 1)" if ehl is None else ")")
             raise SolverError(f"film solver {what}: relative residual {rel:.3e} after {cycles} cycles "
                               f"(tol {opt.tol if tol is None else tol:.1e}) at e = {e * 1e6} um, v = {v} m/s, omega = {w} rad/s",
                               cycles=cycles, residual=rel)
