@@ -109,7 +109,8 @@ class Fluid:
     """Newtonian lubricant (paper: isoviscous, mu = 0.5 Pa s). piezoviscosity: 'none'
     (default), 'barus' or 'roelands' (hipmj.viscosity) with the pressure-viscosity
     coefficient alpha_per_Pa; not established for synovial fluid (mineral-oil laws, for
-    sensitivity studies), and read by the EHL solver only."""
+    sensitivity studies). The film solver (rigid and EHL) uses mu(p) in the Reynolds
+    coefficients and the shear stress (hipmj.reynolds.modifiers)."""
     mu_Pas: float = 0.5
     piezoviscosity: str = "none"
     alpha_per_Pa: float = 0.0
