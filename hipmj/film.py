@@ -111,7 +111,8 @@ class FilmSolver:
     by contact.model = "greenwood-tripp" (hipmj.contact.asperity_model(cfg) builds it from
     [bearing]): the asperities carry p_a(h) at every node of the one film field beside the
     fluid, which sees max(h, contact.film_floor * sigma) (TODO: the Wu-Zheng average gap);
-    rigid surfaces only for now (the asperity pressure is not yet in the EHL deformation)."""
+    on elastic surfaces the surfaces deform under the fluid and the asperity pressure
+    together, w = K (p + p_a(h)), solved inside the EHL cycle (hipmj.contact.elastic)."""
 
     def __init__(self, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),
                  grid: GridSpec = GridSpec(), options: SolverOptions = SolverOptions(),
@@ -186,13 +187,9 @@ class FilmSolver:
         self._up_node2 = self.up_node.reshape(g.shape)
         op = deformation(g) if callable(deformation) else deformation
         self.deformation = op
-        self._ehl = None if (op is None or op.is_rigid) else EHLCycle(self, op)
+        self._ehl = None if (op is None or op.is_rigid) else EHLCycle(self, op, self._asperities)
         if self._ehl is not None:
             self.film.has_w = True
-            if self._asperities is not None:
-                raise ConfigError("contact.model", "'greenwood-tripp' on elastic surfaces is not wired yet "
-                                  "(the asperity pressure would have to enter the deformation)",
-                                  "set bearing.deformation = 'none' (rigid bulk, elastic asperities)")
         self.has_solution = False
         self.last_status = None
         self.total_solves = 0   # counters for benchmarks

@@ -102,6 +102,22 @@ def asperity_pressure_field(h, sigma, k_Pa, coef52, out):
 
 
 @njit(cache=True)
+def asperity_pressure_slope(h, sigma, k_Pa, coef52, coef32, q, dq):
+    """Greenwood-Tripp asperity pressure q = k_Pa F_5/2(h / sigma) (Pa) and its stiffness
+    dq = -dq/dh = (5/2) k_Pa F_3/2(h / sigma) / sigma (Pa/m, >= 0; dF_n/dt = -n F_(n-1)) at
+    every node of the flat gap field h (m). Returns max(q) (Pa)."""
+    inv = 1.0 / sigma
+    qmax = 0.0
+    for k in range(h.shape[0]):
+        t = h[k] * inv
+        q[k] = k_Pa * gt_integral(2.5, t, coef52)
+        dq[k] = 2.5 * k_Pa * inv * gt_integral(1.5, t, coef32)
+        if q[k] > qmax:
+            qmax = q[k]
+    return qmax
+
+
+@njit(cache=True)
 def asperity_integrals(n_i, n_j, st, ct, sp, cp, dt, dp, Rc, e, h, ut, up, sigma, k_Pa, area_k,
                        mu_boundary, coef52, coef2, out):
     """Asperity load, boundary friction and real contact area over the cup, from the gap field.

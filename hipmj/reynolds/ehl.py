@@ -100,13 +100,20 @@ def distributed_influence(op, l, ni, nj):
 class EHLCycle:
     """The coupled multigrid of one FilmSolver workspace (arrays shared with it)."""
 
-    def __init__(self, solver, op):
+    def __init__(self, solver, op, asperities=None):
         self.s = solver
         self.op = op
         g = solver.grid
         if op.levels != g.levels:
             raise ValueError(f"deformation operator has {op.levels} levels, the grid {g.levels}")
         n = int(g.node_offset[-1])
+        # Greenwood-Tripp asperities on the elastic surfaces (a hipmj.contact GreenwoodTripp
+        # model, or None): the deformation is that of the fluid plus the asperity pressure
+        self.asperity = None
+        if asperities is not None:
+            from ..contact.elastic import AsperityDeformation
+            self.asperity = AsperityDeformation(asperities, op, [int(g.ni[l] * g.nj[l]) for l in range(g.levels)])
+            self.h_rigid = np.zeros(n)
         self.tau = np.zeros(n)
         self.gD, self.gN, self.gS = np.zeros(n), np.zeros(n), np.zeros(n)
         self.D = np.zeros(n)
@@ -141,11 +148,24 @@ class EHLCycle:
 
     # ----------------------------------------------------------------- one level
     def deform(self, l):
-        """w_l = K_l p_l, then the film of level l."""
+        """w_l = K_l p_l, then the film of level l. With asperities (Greenwood-Tripp on the
+        elastic surfaces): w_l = K_l (p_l + p_a(h_l)), h_l = h_rigid,l + w_l, solved for w_l
+        at the level's p_l by Newton (hipmj.contact.elastic), so that the film, the
+        coefficients and f0 of every refresh are those of the consistent gap."""
         s = self.s
         o, m = self._span(l)
-        self.op.apply(l, s.p[o:o + m], s.film.w[o:o + m])
-        self.applies += 1
+        if self.asperity is None:
+            self.op.apply(l, s.p[o:o + m], s.film.w[o:o + m])
+            self.applies += 1
+        else:
+            fl = s.film
+            hr = self.h_rigid[o:o + m]
+            np.subtract(fl.h_node[o:o + m], fl.w[o:o + m], out=hr)   # the film holds w of level l
+            a = self.asperity
+            a0 = a.applies
+            a.solve(l, s.p[o:o + m], fl.w[o:o + m], hr)
+            self.applies += a.applies - a0
+            self.apply_work += (a.applies - a0 - 1) * m / self._n0
         self.apply_work += m / self._n0
         s.film.fill_level(l, self.e, self.v)
 
