@@ -173,7 +173,9 @@ def equilibrium(cfg: RunConfig | None = None, *, load_N=None, omega_radps=None, 
         from .ehl import film_solver
         solver = film_solver(cfg, False)
     try:
-        return steady_equilibrium(solver, W, omega)
+        from .equilibrium import contact_reach_m
+        reach = contact_reach_m(cfg) if solver.contact.model != "none" else 0.0
+        return steady_equilibrium(solver, W, omega, penetration_m=reach)
     except EquilibriumError as ex:
         raise ConfigError(load_field, str(ex), "give a load pushing the head into the cup that the film can carry "
                           "(a few hundred to a few thousand N), or refine the grid") from None

@@ -186,6 +186,12 @@ def cmd_film(args) -> int:
             ("Moes M, L", "n/a (rigid)" if ela["moes_M"] is None else f"{ela['moes_M']:.4g}, {ela['moes_L']:.4g}"),
             ("cavitated share of the cup", f"{r.cavitated_fraction:.3f}"),
             ("solver cycles / residual", f"{r.cycles} / {r.residual:.2e}"), ("wall time (s)", f"{wall:.4f}")]
+    if "asperity_load_N" in ela:   # contact.model = "greenwood-tripp"
+        rows[-2:-2] = [("lambda = hmin / sigma", f"{ela['lambda']:.4g}"),
+                       ("asperity load (N)", f"{ela['asperity_load_N']:.6g}"),
+                       ("asperity force (N)", v3(ela["asperity_force_N"])),
+                       ("boundary friction (N)", v3(ela["boundary_friction_N"])),
+                       ("asperity pmax (MPa)", f"{ela['asperity_pmax_MPa']:.6g}")]
     w = max(len(a) for a, _ in rows)
     for a, b in rows:
         print(f"{a:<{w}}  {b}")

@@ -355,7 +355,9 @@ class Contact:
     penalty law for carrying on past contact, nothing more. 'greenwood-tripp': the
     Greenwood & Tripp asperity model of hipmj.contact, with the roughness (Rq of each
     surface), E and nu of [bearing] and the pair's asperity parameters (its sigma_m,
-    stiffness_Pa, exponent and friction are not used; film_floor is, times its sigma)."""
+    stiffness_Pa, exponent and friction are not used; film_floor is, times its sigma), on
+    rigid bulk surfaces (bearing.deformation = 'none') or elastic ones (the surfaces then
+    deform under the fluid and the asperity pressure together, hipmj.contact.elastic)."""
     model: str = "none"
     sigma_m: float = 20e-9
     stiffness_Pa: float = 100e6
@@ -657,9 +659,6 @@ class RunConfig:
             if not b.combined_Rq_m > 0.0:
                 raise ConfigError("bearing.head_Rq_m", "contact.model = 'greenwood-tripp' needs rough surfaces "
                                   "(head_Rq_m and cup_Rq_m are both 0)", "give the RMS roughness in metres, e.g. 12.5e-9")
-            if b.deformation_model != "none":
-                raise ConfigError("bearing.deformation", "contact.model = 'greenwood-tripp' is wired for rigid bulk "
-                                  f"surfaces only, not {b.deformation_model!r}", "set bearing.deformation = 'none'")
         cross_check(self)
         modes = dynamics_modes()
         if modes.get(self.dynamics.mode).needs_squeeze and not self.film.squeeze:

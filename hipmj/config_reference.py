@@ -104,7 +104,7 @@ KEY_DOCS: dict[str, tuple[str, str]] = {
                            "0 to 1e-7; > 0 exactly when piezoviscosity is not 'none'"),
     "contact.model": ("what happens when the gap closes: stop (none), the penalty law (asperity, "
                       "uncalibrated) or Greenwood-Tripp asperity contact from [bearing] (greenwood-tripp; "
-                      "rigid bulk surfaces only, bearing.deformation = none)", ""),
+                      "rigid or elastic bulk surfaces)", ""),
     "bearing.material": ("named bearing pair (rigid: the paper; mom CoCrMo/CoCrMo, coc alumina, coc-zta, "
                          "mop CoCrMo/UHMWPE, cop ceramic/UHMWPE) filling every value left unset, or custom", ""),
     "bearing.deformation": ("surface deformation model (auto: none for rigid, constrained-column with a "

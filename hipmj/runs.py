@@ -417,25 +417,35 @@ def _start_and_run(cfg, out, state, prepared, rrd_name, label, progress, positio
 def field_logger(cfg: RunConfig, grid, logger, deformation=None):
     """The on_field callback of a run with a Rerun recording: the pressure snapshot and the
     head centre; on elastic surfaces (`deformation`, the film solver's operator) also the
-    deformation w = K p (m) of that pressure field; with contact.model = "greenwood-tripp" on
-    rigid bulk surfaces also the asperity pressure p_a(h) (Pa) on the nodes of `grid` (the
-    finest CupGrid), h = c - e.e_r (Eq. 15). On elastic surfaces the gap holds the
-    deformation, which the asperity model does not see yet: no asperity tensor there."""
+    deformation w = K p (m) of that pressure field; with contact.model = "greenwood-tripp"
+    also the asperity pressure p_a(h) (Pa) on the nodes of `grid` (the finest CupGrid),
+    h = c - e.e_r (Eq. 15) plus, on elastic surfaces, w = K (p + p_a(h)), solved for w at
+    the snapshot's p as the film solver does (hipmj.contact.elastic, Newton from the last
+    snapshot's w)."""
     from .contact import asperity_model
-    elastic = deformation is not None and not deformation.is_rigid
-    if elastic:
-        w = np.zeros(grid.shape)   # allocated once: one apply per field snapshot
-
-        def on_field(t, p, e):
-            deformation.apply(0, np.ascontiguousarray(p).ravel(), w.reshape(-1))
-            logger.log_field(t, p, e_m=e, deformation_m=w)
-        return on_field
-    gt = asperity_model(cfg) if cfg.bearing.deformation_model == "none" else None
-    if gt is None:
-        return lambda t, p, e: logger.log_field(t, p, e_m=e)
     from .grid import film_thickness
+    elastic = deformation is not None and not deformation.is_rigid
+    gt = asperity_model(cfg)
     theta, phi = np.meshgrid(grid.theta, grid.phi, indexing="ij")
     c = cfg.geometry.c_m
+    if elastic:
+        w = np.zeros(grid.shape)   # allocated once: one apply per field snapshot
+        if gt is None:
+            def on_field(t, p, e):
+                deformation.apply(0, np.ascontiguousarray(p).ravel(), w.reshape(-1))
+                logger.log_field(t, p, e_m=e, deformation_m=w)
+            return on_field
+        from .contact.elastic import AsperityDeformation
+        asp = AsperityDeformation(gt, deformation, [int(grid.ni[l] * grid.nj[l]) for l in range(grid.levels)])
+
+        def on_field(t, p, e):
+            hr = film_thickness(c, e, theta, phi).ravel()
+            asp.solve(0, np.ascontiguousarray(p).ravel(), w.reshape(-1), hr)
+            pa = gt.pressure_Pa(hr + w.reshape(-1)).reshape(theta.shape)
+            logger.log_field(t, p, e_m=e, deformation_m=w, asperity_pressure_Pa=pa)
+        return on_field
+    if gt is None:
+        return lambda t, p, e: logger.log_field(t, p, e_m=e)
 
     def on_field(t, p, e):
         pa = gt.pressure_Pa(film_thickness(c, e, theta, phi)).reshape(theta.shape)

@@ -81,8 +81,12 @@ def test_config_validation():
         FilmSolver(grid=GRID, contact=Contact(model="greenwood-tripp"))
     with pytest.raises(ConfigError, match="bearing.material"):
         load_config(overrides=('contact.model="greenwood-tripp"',))          # rigid bearing
-    with pytest.raises(ConfigError, match="bearing.deformation"):
-        load_config(overrides=('contact.model="greenwood-tripp"', 'bearing.material="mom"'))
+    # elastic surfaces are accepted (hipmj.contact.elastic); the squeeze-film modes stay refused there
+    elastic = load_config(overrides=('contact.model="greenwood-tripp"', 'bearing.material="mom"'))
+    assert elastic.bearing.deformation_model == "half-space"
+    from hipmj.simulate import prepare
+    with pytest.raises(ConfigError, match="film.squeeze"):
+        prepare(elastic)                                                      # the massless default
     with pytest.raises(ConfigError, match="bearing.head_Rq_m"):
         load_config(overrides=('contact.model="greenwood-tripp"', 'bearing.material="mom"',
                                'bearing.deformation="none"', "bearing.head_Rq_m=0.0", "bearing.cup_Rq_m=0.0"))

@@ -13,7 +13,7 @@ Entities (timeline ``sim_time``, a duration in seconds of simulated time):
 * ``film/deformation_um`` Tensor (theta rows, phi columns), micrometres: the elastic
   deformation of the surfaces (film opening), for elastic bearings (optional).
 * ``film/asperity_pressure_MPa`` Tensor (theta rows, phi columns), MPa: the Greenwood-Tripp
-  asperity pressure (contact.model = "greenwood-tripp" on rigid bulk surfaces; optional).
+  asperity pressure (contact.model = "greenwood-tripp", rigid or elastic surfaces; optional).
 * ``head/eccentricity_um`` Points3D: the head centre relative to the cup centre, in
   micrometres, cup grid frame (scale factor 1e6 against the metre-sized cup mesh; it is a
   separate entity so that micrometre motion is visible at its own scale): one point per
