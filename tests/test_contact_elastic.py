@@ -157,3 +157,88 @@ def test_load_split_at_an_equilibrium_and_the_deformation_under_the_total_pressu
     cold = s.solve(FilmState.of(eq.e_m, omega_radps=OMEGA), warm=False)
     h = s.residual_history
     assert cold.cycles >= 2 and (h[1:] / h[:-1]).max() < 0.1, h
+
+
+def test_cli_equilibrium_and_film_with_greenwood_tripp_on_mom(capsys):
+    """`hipmj equilibrium` and `hipmj film` accept greenwood-tripp on the elastic mom bearing
+    (once refused) and report the rough-surface keys: lambda = hmin / sigma, an asperity
+    share of the 500 N load of a few per cent (0.1 Pa s, composite sigma 0.3 um, 32 x 32),
+    the scalar asperity load >= the asperity force's magnitude, the boundary friction at most
+    mu_boundary times it; `hipmj film` at the balance gives the same asperity force."""
+    import json
+    from hipmj.cli import main
+    rq = 0.3e-6 / math.sqrt(2.0)
+    common = ["--set", 'bearing.material="mom"', "--set", 'contact.model="greenwood-tripp"',
+              "--set", f"bearing.head_Rq_m={rq!r}", "--set", f"bearing.cup_Rq_m={rq!r}",
+              "--set", "fluid.mu_Pas=0.1", "--set", "grid.n_theta=32", "--set", "grid.n_phi=32"]
+    W = 500.0 * A
+    assert main(["equilibrium", *common, "--load=" + ",".join(repr(float(x)) for x in W), "--omega", "0,0,1.5", "--json"]) == 0
+    eq = json.loads(capsys.readouterr().out)
+    assert eq["deformation_model"] == "half-space" and eq["relative_residual"] < 1e-6
+    assert eq["lambda"] == pytest.approx(eq["hmin_um"] * 1e-6 / 0.3e-6, rel=1e-9)
+    Fa = np.asarray(eq["asperity_force_N"])
+    assert 0.02 < float(-(Fa @ A)) / 500.0 < 0.1
+    assert eq["asperity_load_N"] >= np.linalg.norm(Fa)
+    mu_b = mom_model(0.3e-6).mu_boundary
+    assert 0.0 < np.linalg.norm(eq["boundary_friction_N"]) <= mu_b * eq["asperity_load_N"] * (1 + 1e-12)
+    e_um = ",".join(repr(float(x)) for x in eq["e_grid_um"])
+    assert main(["film", *common, f"--e={e_um}", "--omega", "0,0,1.5", "--json"]) == 0
+    film = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(film["asperity_force_N"], Fa, rtol=1e-6, atol=1e-9 * 500.0)
+
+
+def _gt_elastic_cfg(*extra):
+    from hipmj.config import load_config
+    rq = 0.3e-6 / math.sqrt(2.0)
+    return load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "bearing.material='mom'",
+                                  "contact.model='greenwood-tripp'", f"bearing.head_Rq_m={rq!r}",
+                                  f"bearing.cup_Rq_m={rq!r}", "fluid.mu_Pas=0.1",
+                                  "dynamics.gravity_anatomical_mps2=[0,0,0]", "dynamics.mode='inertial'",
+                                  "film.squeeze=false") + extra)
+
+
+def test_inertial_run_at_the_mixed_balance_keeps_the_load_split():
+    """The inertial mode with greenwood-tripp on the elastic mom bearing (0.1 Pa s, composite
+    sigma 0.3 um, lambda ~ 0.9): released at rest at the steady balance of a constant 500 N,
+    the head stays there (drift < 1e-9 m) and at every record fluid force + shear + asperity
+    force + boundary friction balance the load to 1e-3 of it (the run's film tolerance), the
+    asperities carrying 2-10 % of it."""
+    from hipmj.ehl import film_solver
+    from hipmj.simulate import ConstantLoading, simulate
+    W, omega = 500.0 * A, np.array(OMEGA)
+    cfg = _gt_elastic_cfg()
+    eq = steady_equilibrium(film_solver(cfg), W, omega)
+    e_um = ",".join(f"{x * 1e6:.12g}" for x in eq.e_m)
+    cfg = _gt_elastic_cfg("initial.mode='given'", "initial.frame='grid'", f"initial.e_um=[{e_um}]")
+    out = simulate(cfg, loading=ConstantLoading(W, omega), t_end_s=2e-4)
+    assert out.status == "completed", out.message
+    rec = out.records
+    assert np.linalg.norm(rec["e_m"] - eq.e_m, axis=1).max() < 1e-9
+    total = rec["fluid_N"] + rec["friction_N"] + rec["contact_N"]
+    assert np.abs(total + W).max() < 1e-3 * 500.0
+    share = -(rec["contact_N"] @ A) / 500.0
+    assert share.min() > 0.02 and share.max() < 0.1
+
+
+def test_field_snapshot_logs_the_asperity_pressure_on_elastic_surfaces():
+    """The Rerun field callback with greenwood-tripp on elastic surfaces solves w = K (p + p_a)
+    for the snapshot's pressure: for the converged field of a balance it gives the solve's
+    own deformation (to 1e-6 sigma) and its asperity pressure p_a(h) (to 1e-6 of the peak)."""
+    from hipmj.contact import asperity_model
+    from hipmj.ehl import film_solver
+    from hipmj.runs import field_logger
+    cfg = _gt_elastic_cfg()
+    solver = film_solver(cfg)
+    eq = steady_equilibrium(solver, 500.0 * A, OMEGA)
+    got = {}
+
+    class Capture:
+        def log_field(self, t, p, e_m=None, deformation_m=None, asperity_pressure_Pa=None):
+            got["w"], got["pa"] = deformation_m.copy(), asperity_pressure_Pa.copy()
+
+    field_logger(cfg, solver.grid, Capture(), solver.deformation)(0.0, eq.film.pressure_Pa, eq.e_m)
+    gt = asperity_model(cfg)
+    pa = gt.pressure_Pa(eq.film.film_m.ravel()).reshape(solver.grid.shape)
+    assert pa.max() > 0.1e6
+    np.testing.assert_allclose(got["w"], eq.film.deformation_m, rtol=0, atol=1e-6 * gt.sigma_m)
+    np.testing.assert_allclose(got["pa"], pa, rtol=0, atol=1e-6 * pa.max())

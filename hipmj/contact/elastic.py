@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from ..errors import SolverError
 from . import kernels as CK
 from .greenwood_tripp import GreenwoodTripp, chebyshev_table
 
@@ -177,7 +178,6 @@ class AsperityDeformation:
         it = 0
         while rn > self.tol_m:
             if it >= MAX_NEWTON:
-                from ..errors import SolverError
                 raise SolverError(f"asperity deformation: Newton did not converge on level {l} "
                                   f"(max residual {rn / self.sigma_m:.2e} sigma)", cycles=it, residual=rn)
             it += 1
@@ -208,7 +208,6 @@ class AsperityDeformation:
                     break
                 lam *= 0.5
             else:
-                from ..errors import SolverError
                 raise SolverError(f"asperity deformation: no Newton step on level {l} reduces the residual "
                                   f"({rn / self.sigma_m:.2e} sigma)", cycles=it, residual=rn)
             w[:] = wt
