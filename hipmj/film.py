@@ -308,9 +308,10 @@ class FilmSolver:
                 self.p[:] = 0.0
             hfloor = max(self.film_floor_m, EHL_FLOOR_REL * c)
             tl = opt.tol if tol is None else tol
-            status, cycles, rel, work = ehl.solve(e, v, not (warm and self.has_solution), tl, opt.max_cycles,
-                                                  self._history, hfloor)
-            if status != 0 and warm and self.has_solution:
+            had = warm and self.has_solution
+            self.has_solution = False   # until this solve succeeds (an error inside leaves no warm start)
+            status, cycles, rel, work = ehl.solve(e, v, not had, tl, opt.max_cycles, self._history, hfloor)
+            if status != 0 and had:
                 # a warm start far from the new state (a large step of e) can leave the
                 # stiff coupled problem's basin: start again from full multigrid
                 self.p[:] = 0.0
