@@ -66,7 +66,7 @@ def test_dry_limit_is_the_harness_dry_contact():
     """omega = 0, no squeeze: the fluid carries nothing and the EHL solve is the dry rough
     contact of hipmj.contact.dry (the same discrete equations, solved there by its own Newton
     on t = h / sigma): at that harness's eccentricity for 2 kN the film solver's asperity
-    pressure equals the harness's to 1e-9 of the peak (measured 5e-12) and carries 2 kN."""
+    pressure equals the harness's to 1e-9 of the peak (measured 9e-11) and carries 2 kN."""
     from hipmj.contact.dry import dry_contact
     gt = mom_model(10e-9)
     grid = CupGrid(32, 32)

@@ -289,6 +289,13 @@ class EHLCycle:
             for l in range(L - 2, -1, -1):
                 K.prolong_correct(int(g.node_offset[l + 1]), int(g.ni[l + 1]), int(g.nj[l + 1]),
                                   int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l]), s.p, s.pold, self.cav, True)
+                if self.asperity is not None:
+                    # the asperity Newton of level l starts from the coarse level's
+                    # deformation (interpolated), not from w = 0 with the rigid gap closed
+                    K.prolong_correct(int(g.node_offset[l + 1]), int(g.ni[l + 1]), int(g.nj[l + 1]),
+                                      int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l]), s.film.w, s.pold,
+                                      False, True)
+                    s.film.fill_level(l, e, v)
                 self.fresh[l] = False
                 o, m = self._span(l)
                 P = s.p[o:o + m].reshape(int(g.ni[l]), int(g.nj[l]))
