@@ -85,9 +85,6 @@ class AsperityDeformation:
         self.gmres_iterations = 0
 
     # ------------------------------------------------------------------ pieces
-    def _pressure(self, h, q, dq) -> float:
-        return CK.asperity_pressure_slope(h, self.sigma_m, self.k_Pa, self.coef52, self.coef32, q, dq)
-
     def _K(self, l, v, out):
         self.op.apply(l, v, out)
         self.applies += 1
@@ -165,45 +162,38 @@ class AsperityDeformation:
         q, dq, R, dw, wt, ht, kq = (a[:m] for a in (self.q, self.dq, self.R, self.dw, self.wt, self.ht, self.kq))
         qt, dqt = self.x[:m], self.y[:m]
         D = self.diag[l]
+        args = (self.sigma_m, self.k_Pa, self.coef52, self.coef32)
         # start no deeper than START_DEPTH sigma into the roughness (a cold start has w = 0
         # with the rigid gap microns closed: p_a there is 1e5 times any carried pressure)
-        np.subtract(-START_DEPTH * self.sigma_m, h_rigid, out=ht)
-        np.maximum(w, ht, out=w)
-        np.add(h_rigid, w, out=ht)
-        self._pressure(ht, q, dq)
+        CK.project_gap(h_rigid, w, -START_DEPTH * self.sigma_m)
+        CK.asperity_state(h_rigid, w, *args, q, dq)
         np.add(p, q, out=wt)
         self._K(l, wt, kq)
-        np.subtract(w, kq, out=R)                  # R(w) = w - K (p + p_a(h))
-        rn = float(np.abs(R).max())
+        rn, touch = CK.deformation_residual(w, kq, D, dq, R)    # R(w) = w - K (p + p_a(h))
         it = 0
         while rn > self.tol_m:
             if it >= MAX_NEWTON:
                 raise SolverError(f"asperity deformation: Newton did not converge on level {l} "
                                   f"(max residual {rn / self.sigma_m:.2e} sigma)", cycles=it, residual=rn)
             it += 1
-            touching = float((D * dq).max()) > TOUCH
+            touching = touch > TOUCH
             if touching:
                 self._gmres(l, m, dq, np.negative(R, out=wt), dw)
             else:
                 np.negative(R, out=dw)             # J = I to round-off: the plain step
             lam = 1.0
             for _ in range(40):
-                np.multiply(dw, lam, out=wt)
-                wt += w
-                np.add(h_rigid, wt, out=ht)
-                self._pressure(ht, qt, dqt)
+                CK.step_into(w, lam, dw, wt)
+                CK.asperity_state(h_rigid, wt, *args, qt, dqt)
                 if not touching and lam == 1.0:
                     # w + dw = K (p + q): R there is K (q - q_new), bounded without an apply
-                    np.subtract(qt, q, out=ht)
-                    bound = self.rowsum[l] * float(np.abs(ht).max())
-                    if bound <= self.tol_m:
+                    if self.rowsum[l] * CK.max_abs_difference(qt, q) <= self.tol_m:
                         w[:] = wt
                         self.newton_iterations += it
                         return it
                 np.add(p, qt, out=ht)
                 self._K(l, ht, kq)
-                np.subtract(wt, kq, out=ht)          # R at the trial
-                rt = float(np.abs(ht).max())
+                rt, touch_t = CK.deformation_residual(wt, kq, D, dqt, ht)   # R at the trial
                 if rt < rn or rt <= self.tol_m:
                     break
                 lam *= 0.5
@@ -214,6 +204,6 @@ class AsperityDeformation:
             R[:] = ht
             q[:] = qt
             dq[:] = dqt
-            rn = rt
+            rn, touch = rt, touch_t
         self.newton_iterations += it
         return it

@@ -102,19 +102,61 @@ def asperity_pressure_field(h, sigma, k_Pa, coef52, out):
 
 
 @njit(cache=True)
-def asperity_pressure_slope(h, sigma, k_Pa, coef52, coef32, q, dq):
+def asperity_state(h_rigid, w, sigma, k_Pa, coef52, coef32, q, dq):
     """Greenwood-Tripp asperity pressure q = k_Pa F_5/2(h / sigma) (Pa) and its stiffness
-    dq = -dq/dh = (5/2) k_Pa F_3/2(h / sigma) / sigma (Pa/m, >= 0; dF_n/dt = -n F_(n-1)) at
-    every node of the flat gap field h (m). Returns max(q) (Pa)."""
+    dq = -dq/dh = (5/2) k_Pa F_3/2(h / sigma) / sigma (Pa/m, >= 0; dF_n/dt = -n F_(n-1)) at the
+    gap h = h_rigid + w (m) of every node (flat fields of one level; no temporary)."""
     inv = 1.0 / sigma
-    qmax = 0.0
-    for k in range(h.shape[0]):
-        t = h[k] * inv
-        q[k] = k_Pa * gt_integral(2.5, t, coef52)
-        dq[k] = 2.5 * k_Pa * inv * gt_integral(1.5, t, coef32)
-        if q[k] > qmax:
-            qmax = q[k]
-    return qmax
+    for k in range(w.shape[0]):
+        t = (h_rigid[k] + w[k]) * inv
+        f = gt_integral(2.5, t, coef52)
+        q[k] = k_Pa * f
+        # F_3/2 < 1e-297 wherever F_5/2 underflows: no stiffness there
+        dq[k] = 2.5 * k_Pa * inv * gt_integral(1.5, t, coef32) if f > 0.0 else 0.0
+
+
+@njit(cache=True)
+def project_gap(h_rigid, w, h_min):
+    """w = max(w, h_min - h_rigid) in place: the gap h_rigid + w no smaller than h_min (m)."""
+    for k in range(w.shape[0]):
+        lo = h_min - h_rigid[k]
+        if w[k] < lo:
+            w[k] = lo
+
+
+@njit(cache=True)
+def deformation_residual(w, kq, D, dq, R):
+    """R = w - kq (m; kq = K (p + q)); returns (max |R|, max D dq): the residual of the
+    relation w = K (p + p_a(h)) and the largest D-scaled asperity stiffness."""
+    rn = 0.0
+    touch = 0.0
+    for k in range(w.shape[0]):
+        r = w[k] - kq[k]
+        R[k] = r
+        if abs(r) > rn:
+            rn = abs(r)
+        s = D[k] * dq[k]
+        if s > touch:
+            touch = s
+    return rn, touch
+
+
+@njit(cache=True)
+def step_into(w, lam, dw, out):
+    """out = w + lam dw."""
+    for k in range(w.shape[0]):
+        out[k] = w[k] + lam * dw[k]
+
+
+@njit(cache=True)
+def max_abs_difference(a, b):
+    """max |a - b| over two flat arrays."""
+    m = 0.0
+    for k in range(a.shape[0]):
+        d = abs(a[k] - b[k])
+        if d > m:
+            m = d
+    return m
 
 
 @njit(cache=True)
