@@ -118,7 +118,8 @@ class FilmSolver:
     by contact.model = "greenwood-tripp" (hipmj.contact.asperity_model(cfg) builds it from
     [bearing]): the asperities carry p_a(h) at every node of the one film field beside the
     fluid, which sees max(h, contact.film_floor * sigma) (TODO: the Wu-Zheng average gap);
-    rigid surfaces only for now (the asperity pressure is not yet in the EHL deformation).
+    on elastic surfaces the surfaces deform under the fluid and the asperity pressure
+    together, w = K (p + p_a(h)), solved inside the EHL cycle (hipmj.contact.elastic).
 
     flow_factors: the hipmj.reynolds.modifiers.FlowFactors of the bearing, needed by
     contact.flow_factors other than 'none' (hipmj.reynolds.modifiers.flow_factor_model(cfg)
@@ -210,13 +211,9 @@ class FilmSolver:
         self._up_node2 = self.up_node.reshape(g.shape)
         op = deformation(g) if callable(deformation) else deformation
         self.deformation = op
-        self._ehl = None if (op is None or op.is_rigid) else EHLCycle(self, op)
+        self._ehl = None if (op is None or op.is_rigid) else EHLCycle(self, op, self._asperities)
         if self._ehl is not None:
             self.film.has_w = True
-            if self._asperities is not None:
-                raise ConfigError("contact.model", "'greenwood-tripp' on elastic surfaces is not wired yet "
-                                  "(the asperity pressure would have to enter the deformation)",
-                                  "set bearing.deformation = 'none' (rigid bulk, elastic asperities)")
         self.has_solution = False
         self.last_status = None
         self.total_solves = 0   # counters for benchmarks
@@ -385,8 +382,10 @@ class FilmSolver:
                 self.p[:] = 0.0
             hfloor = max(self.film_floor_m, EHL_FLOOR_REL * c)
             tl = opt.tol if tol is None else tol
-            status, cycles, rel, work = self._solve_ehl(e, v, not (warm and self.has_solution), tl, hfloor)
-            if status != 0 and warm and self.has_solution:
+            had = warm and self.has_solution
+            self.has_solution = False   # until this solve succeeds (an error inside leaves no warm start)
+            status, cycles, rel, work = self._solve_ehl(e, v, not had, tl, hfloor)
+            if status != 0 and had:
                 # a warm start far from the new state (a large step of e) can leave the
                 # stiff coupled problem's basin: start again from full multigrid
                 self.p[:] = 0.0
