@@ -268,6 +268,33 @@ class FilmSolver:
         return status, cycles, rel, work
 
     # ------------------------------------------------------------------ solve
+    def set_state(self, e_m, v_mps, omega_radps):
+        """Set the workspace's eccentricity (m), head-centre velocity (m/s) and angular
+        velocity (rad/s), grid frame, for fill_film_and_velocities (solve() does this itself)."""
+        self._e[:] = e_m
+        self._v[:] = v_mps
+        self._w[:] = omega_radps
+
+    def fill_film_and_velocities(self):
+        """The one film field (h at nodes and faces, dh/dt, every level) at the workspace's
+        state with the deformation now in film.w, and the surface velocities of the velocity
+        model on the finest faces and nodes and the coarse faces."""
+        g, Rc = self.grid, self.geometry.Rc_m
+        e, v, w, fl = self._e, self._v, self._w, self.film
+        # h (nodes, faces) and dh/dt on every level: the one film field. Elastic surfaces: the
+        # velocity kernels below read it with the deformation of the previous solution (zero
+        # cold); the EHL cycle refills it from its own iterates
+        fl.fill(e, v)
+        kern = self.velocity_model.kernel
+        a1, a2, a3, a4, ha, ut, dummy_up = self._vel_theta_faces
+        b1, b2, b3, b4, hb, dummy_ut, up = self._vel_phi_faces
+        kern(a1, a2, a3, a4, Rc, ha, e, v, w, ut, dummy_up)  # U_theta on the finest theta faces
+        kern(b1, b2, b3, b4, Rc, hb, e, v, w, dummy_ut, up)  # U_phi on the finest phi faces
+        st0, ct0, sp0, cp0, h0 = self._node_trig             # both at the finest nodes (shear stress)
+        kern(st0, ct0, sp0, cp0, Rc, h0, e, v, w, self._ut_node2, self._up_node2)
+        K.coarse_face_velocities(g.levels, g.ni, g.nj, g.node_offset, self.ut_node, self.up_node,
+                                 self.ut_face, self.up_face)
+
     def solve(self, state: FilmState, warm: bool = True, tol: float | None = None) -> FilmResult:
         """Solve the film for `state`; warm-start from the pressure in the workspace when
         `warm` and a previous solution exists, otherwise full multigrid from zero. `tol`
@@ -290,19 +317,7 @@ class FilmSolver:
         fl = self.film
         if ehl is not None and not (warm and self.has_solution):
             fl.w[:] = 0.0   # a cold elastic solve starts undeformed
-        # h (nodes, faces) and dh/dt on every level: the one film field. Elastic surfaces: the
-        # velocity kernels below read it with the deformation of the previous solution (zero
-        # cold); the EHL cycle refills it from its own iterates
-        fl.fill(e, v)
-        kern = self.velocity_model.kernel
-        a1, a2, a3, a4, ha, ut, dummy_up = self._vel_theta_faces
-        b1, b2, b3, b4, hb, dummy_ut, up = self._vel_phi_faces
-        kern(a1, a2, a3, a4, Rc, ha, e, v, w, ut, dummy_up)  # U_theta on the finest theta faces
-        kern(b1, b2, b3, b4, Rc, hb, e, v, w, dummy_ut, up)  # U_phi on the finest phi faces
-        st0, ct0, sp0, cp0, h0 = self._node_trig             # both at the finest nodes (shear stress)
-        kern(st0, ct0, sp0, cp0, Rc, h0, e, v, w, self._ut_node2, self._up_node2)
-        K.coarse_face_velocities(g.levels, g.ni, g.nj, g.node_offset, self.ut_node, self.up_node,
-                                 self.ut_face, self.up_face)
+        self.fill_film_and_velocities()
         if ehl is None:
             status, cycles, rel, work = self._solve_rigid(warm, tol)
             hfloor = self.film_floor_m
@@ -332,6 +347,19 @@ class FilmSolver:
                               f"(tol {opt.tol if tol is None else tol:.1e}) at e = {e * 1e6} um, v = {v} m/s, omega = {w} rad/s",
                               cycles=cycles, residual=rel)
         self.has_solution = True
+        return self.result_of_fields(state, cycles, rel, work, hfloor, t0)
+
+    def result_of_fields(self, state: FilmState, cycles: int, rel: float, work: float, hfloor: float,
+                         t0: float) -> FilmResult:
+        """The FilmResult of the workspace's finest pressure and film field at `state`
+        (forces and friction, Eqs. 16-22, hmin, pmax, contact and asperity integrals);
+        the surfaces deform: hmin over the field, FilmRupture where the film reaches the
+        floor without a contact model. t0: perf_counter at the solve's start."""
+        g, fl, ehl = self.grid, self.film, self._ehl
+        Rc, c, mu = self.geometry.Rc_m, self.geometry.c_m, self.fluid.mu_Pas
+        e = self._e
+        hmin, th_h, ph_h = minimum_film_kernel(c, float(e[0]), float(e[1]), float(e[2]), g.beta_rad)
+        v, w = self._v, self._w
         out = self._integrals
         n0 = int(g.ni[0] * g.nj[0])
         nj0 = int(g.nj[0])
@@ -383,6 +411,8 @@ class FilmSolver:
             deformation_m=wfield, max_deformation_m=wmax, film_m=fl.level("h_node"), film_floored=bool(floored),
             deformation_applies=0 if ehl is None else int(ehl.applies),
             deformation_work_units=0.0 if ehl is None else float(ehl.apply_work))
+
+
 
 
 def solve_film(state: FilmState, geometry: Geometry = Geometry(), fluid: Fluid = Fluid(),

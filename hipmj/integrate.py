@@ -20,7 +20,7 @@ from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
 
-from .errors import ConfigError, HipmjError
+from .errors import ConfigError, HipmjError, SolverError
 
 __all__ = [
     "CK_A", "CK_C", "CK_B5", "CK_B4", "CK_E",
@@ -360,3 +360,93 @@ class AdaptiveCashKarp:
             t, y = s.t, s.y
             n_steps += 1
             yield s
+
+
+# ---------------------------------------------------------------- backward Euler
+class AdaptiveBackwardEuler:
+    """Adaptive backward Euler for a mode whose step is implicit (the massless mode on
+    elastic surfaces, hipmj.dynamics.massless_ehl: the film's stiff deformation rate).
+
+    The mode provides implicit_step(t, y, h) -> y_new (the tentative state at t + h; raises
+    SolverError when the step's solves fail, which rejects it and retries with h / 4) and
+    commit() (the tentative state becomes the accepted one). The local error is estimated
+    from the linear predictor through the last two accepted states, y_p = y + h (y - y_prev)
+    / h_prev: LTE = h / (h + h_prev) (y_new - y_p) (-h^2 y'' / 2 for both); on the first
+    step (no y_prev) LTE = (y_new - y) / 2. err = max |LTE| / (atol + rtol max(|y|, |y_new|));
+    accepted iff err <= 1; h_new = h clip(safety err^-1/2, shrink_min, grow_max) (first
+    order: the error grows with h^2). Same interface as AdaptiveCashKarp (step, advance,
+    checkpoint_state, restore_state, n_rejected)."""
+
+    def __init__(self, mode, n: int, control: StepControl | None = None,
+                 on_reject: Callable[[], None] | None = None):
+        self.mode = mode
+        self.n = int(n)
+        self.control = StepControl() if control is None else control
+        self._atol = np.broadcast_to(self.control.atol, (self.n,)).astype(float)
+        self.on_reject = on_reject
+        self.h = float(self.control.h_initial)
+        self.n_accepted = 0
+        self.n_rejected = 0
+        self.n_rhs = 0
+        self._y_prev = np.zeros(self.n)
+        self._h_prev = 0.0           # 0: no previous accepted step (first step)
+
+    def checkpoint_state(self) -> dict:
+        return dict(h=self.h, n_accepted=self.n_accepted, n_rejected=self.n_rejected, n_rhs=self.n_rhs,
+                    y_prev=self._y_prev.copy(), h_prev=self._h_prev)
+
+    def restore_state(self, d) -> None:
+        self.h = float(d["h"])
+        self.n_accepted, self.n_rejected, self.n_rhs = (int(d[k]) for k in ("n_accepted", "n_rejected", "n_rhs"))
+        self._y_prev[:] = d["y_prev"]
+        self._h_prev = float(d["h_prev"])
+
+    def _error(self, y, y_new, h) -> float:
+        c = self.control
+        if self._h_prev > 0.0:
+            lte = (h / (h + self._h_prev)) * (y_new - (y + (h / self._h_prev) * (y - self._y_prev)))
+        else:
+            lte = 0.5 * (y_new - y)
+        sc = self._atol + c.rtol * np.maximum(np.abs(y), np.abs(y_new))
+        err = float(np.max(np.abs(lte) / sc))
+        return err if np.isfinite(err) else float("inf")
+
+    def step(self, t: float, y: np.ndarray, t_end: float = float("inf")) -> AcceptedStep:
+        c = self.control
+        y = np.array(y, float)
+        n_rej = 0
+        h = min(self.h, c.h_max)
+        while True:
+            if c.h_cap_fn is not None:
+                h = min(h, float(c.h_cap_fn(t, y)))
+            remaining = t_end - t
+            last = h >= remaining
+            h_try = remaining if last else h
+            self.n_rhs += 1
+            try:
+                y_new = self.mode.implicit_step(t, y, h_try)
+                err = self._error(y, y_new, h_try)
+                fac = min(max(c.safety * err ** -0.5, c.shrink_min), c.grow_max) if err > 0.0 else c.grow_max
+            except SolverError as ex:
+                self.mode.last_failure = ex
+                err, fac = float("inf"), 0.25
+            if err <= 1.0:
+                break
+            n_rej += 1
+            self.n_rejected += 1
+            if self.on_reject is not None:
+                self.on_reject()
+            h = h_try * min(fac, 1.0)
+            if h < c.h_min:
+                raise StepSizeUnderflow(f"step size {h!r} fell below h_min = {c.h_min!r} after {n_rej} rejections",
+                                        t, y, h, err)
+        self.mode.commit()
+        self.n_accepted += 1
+        if n_rej and fac > 1.0:
+            fac = 1.0
+        self.h = min(max(h if last and h_try < h else h_try * fac, c.h_min), c.h_max)
+        self._y_prev[:] = y
+        self._h_prev = h_try
+        return AcceptedStep(t_end if last else t + h_try, y_new.copy(), h_try, err, n_rej)
+
+    advance = AdaptiveCashKarp.advance

@@ -25,7 +25,7 @@ from .ehl import bearing_deformation
 from .equilibrium import contact_reach_m, steady_equilibrium
 from .errors import ConfigError, FilmRupture, HipmjError, SolverError, format_time_s
 from .film import FilmSolver
-from .integrate import AdaptiveCashKarp, StepControl, StepSizeUnderflow
+from .integrate import StepControl, StepSizeUnderflow
 from .loading import ConstantLoading, Loading
 from .model import HipModel, load_model
 from .records import RECORD_DTYPE, StageRecord
@@ -62,7 +62,7 @@ def build(cfg: RunConfig, model_path=None, loading=None):
                         deformation=bearing_deformation(cfg), asperities=asperity_model(cfg))
     g_grid = loading.to_grid(cfg.dynamics.gravity_anatomical_mps2)
     hip = load_model(model_path, head_mass_kg=cfg.dynamics.head_mass_kg, gravity_grid=g_grid)
-    dyn = DYNAMICS_MODES.get(cfg.dynamics.mode)(cfg, loading, solver, hip)
+    dyn = DYNAMICS_MODES.get(cfg.dynamics.mode).create(cfg, loading, solver, hip)
     return loading, solver, hip, dyn
 
 
@@ -137,13 +137,14 @@ def prepare(cfg: RunConfig, model_path=None, t_end_s: float | None = None, loadi
     initial state, solved here. Raises ConfigError/GaitDataError/ModelError; a caller that
     runs this before creating its results folder leaves nothing behind on bad input."""
     from .config import time_resolution_check
-    if cfg.film.squeeze and cfg.bearing.deformation_model != "none":
+    if cfg.film.squeeze and cfg.bearing.deformation_model != "none" and cfg.dynamics.mode != "massless":
         raise ConfigError("film.squeeze", f"the squeeze term with elastic surfaces (bearing.material = "
                           f"{cfg.bearing.material!r}) needs the rate of the deformation, dh/dt = -(V_Ob . e_r) + dw/dt "
-                          "(transient EHL), which this version does not compute: the rigid-gap rate alone would "
-                          "count the elastic approach as film thinning",
-                          "run elastic surfaces with dynamics.mode = 'inertial' and film.squeeze = false (the "
-                          "steady EHL film at every stage), or bearing.material = 'rigid' for the squeeze-film modes")
+                          f"(transient EHL), which only dynamics.mode = 'massless' computes (backward Euler in the "
+                          f"film, hipmj.dynamics.massless_ehl); the {cfg.dynamics.mode!r} mode would count the elastic "
+                          "approach as film thinning",
+                          "use dynamics.mode = 'massless', or film.squeeze = false in the inertial mode (the steady EHL "
+                          "film at every stage), or bearing.material = 'rigid'")
     loading, solver, hip, dyn = build(cfg, model_path, loading)
     t0 = cfg.run.t_start_s
     t_end = end_time(cfg, loading.period_s, t_end_s)
@@ -181,7 +182,7 @@ def simulate(cfg: RunConfig, on_block=None, on_field=None, progress=None, block_
     it = cfg.integrator
     control = StepControl(atol=dyn.atol(), rtol=it.rtol, h_initial=it.h_initial_s, h_min=it.h_min_s,
                           h_max=it.h_max_s, rule=it.rule, h_cap_fn=dyn.h_cap)
-    integ = AdaptiveCashKarp(dyn.rhs, dyn.n, control, on_reject=dyn.on_reject)
+    integ = dyn.make_integrator(control)
     buf = np.zeros(block_size, RECORD_DTYPE)
     all_blocks = []
     nbuf = 0

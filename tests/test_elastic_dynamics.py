@@ -1,6 +1,7 @@
 """Elastic surfaces in the walking simulation (issue 13, item 2): the inertial mode without the
-squeeze term solves the steady EHL film at every Cash-Karp stage; the squeeze-film modes are
-refused with elastic surfaces until the deformation rate dw/dt is built."""
+squeeze term solves the steady EHL film at every Cash-Karp stage; the inertial mode with the
+squeeze term is refused with elastic surfaces (the massless mode's transient EHL:
+tests/test_transient_ehl.py)."""
 import math
 
 import numpy as np
@@ -39,10 +40,10 @@ def test_inertial_elastic_head_stays_at_the_steady_ehl_balance():
     assert rec["hmin_m"] == pytest.approx(eq.film.hmin_m, rel=1e-3)
 
 
-@pytest.mark.parametrize("mode", ["massless", "inertial"])
-def test_squeeze_with_elastic_surfaces_is_refused_before_any_work(mode):
-    cfg = load_config(overrides=BASE + (f"dynamics.mode='{mode}'", "film.squeeze=true"))
-    with pytest.raises(ConfigError, match="film.squeeze.*dw/dt"):
+def test_inertial_squeeze_with_elastic_surfaces_is_refused_before_any_work():
+    """Only the massless mode computes the deformation rate (hipmj.dynamics.massless_ehl)."""
+    cfg = load_config(overrides=BASE + ("dynamics.mode='inertial'", "film.squeeze=true"))
+    with pytest.raises(ConfigError, match="film.squeeze.*dw/dt.*massless"):
         prepare(cfg)
 
 

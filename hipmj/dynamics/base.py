@@ -97,6 +97,17 @@ class DynamicsMode(ABC):
     def counters(self) -> dict:
         """The mode's own counts for the run summary."""
 
+    @classmethod
+    def create(cls, cfg, loading, solver: FilmSolver, hip: HipModel) -> "DynamicsMode":
+        """The mode object for a run (a mode may pick a variant from the solver, e.g. the
+        massless mode's transient-EHL variant on elastic surfaces)."""
+        return cls(cfg, loading, solver, hip)
+
+    def make_integrator(self, control):
+        """The time integrator of the mode: adaptive Cash-Karp over `rhs` (hipmj.integrate)."""
+        from ..integrate import AdaptiveCashKarp
+        return AdaptiveCashKarp(self.rhs, self.n, control, on_reject=self.on_reject)
+
     def context(self):
         """Context manager held around the whole run (e.g. a MuJoCo control callback)."""
         return contextlib.nullcontext()

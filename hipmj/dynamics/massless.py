@@ -53,6 +53,15 @@ class MasslessDynamics(DynamicsMode):
         self.jacobian_refreshes = 0
         self.continuations = 0   # balances that needed the load continuation (counted for the summary)
 
+    @classmethod
+    def create(cls, cfg, loading, solver, hip):
+        """Elastic surfaces (a deformation model other than "none"): the transient-EHL
+        variant (hipmj.dynamics.massless_ehl, backward Euler in the film)."""
+        if cls is MasslessDynamics and solver.deformation is not None and not solver.deformation.is_rigid:
+            from .massless_ehl import MasslessElasticDynamics
+            return MasslessElasticDynamics(cfg, loading, solver, hip)
+        return cls(cfg, loading, solver, hip)
+
     def atol(self):
         return np.full(3, self.cfg.integrator.atol_position_m)
 

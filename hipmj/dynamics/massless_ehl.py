@@ -1,0 +1,226 @@
+"""The massless mode on elastic surfaces: transient EHL with the rate of the whole film.
+
+dh/dt = -(V_Ob . e_r) + dw/dt (issue 13). The deformation rate is stiff (the squeeze-film
+time of a deformed metal-on-metal contact is ~1e2 s against gait steps of ~1e-3 s,
+hipmj.reynolds.transient), so instead of Cash-Karp stages with a lagged dw/dt (unstable
+for steps below twice the local time constant) the film is advanced by backward Euler in
+h: each step solves, at t + dt,
+
+    A(h_n) p + S (h(e, p) - h_n) / dt = f0(h_n),  h(e, p) = c - e . e_r + K p,  p >= 0
+    F_pressure(p) + F_friction + load(t + dt) + m g = 0                          (force balance)
+
+for the pressure and the head position e together (a Newton iteration on e around the
+film step's complementarity solve); the head velocity recorded is (e_{n+1} - e_n) / dt.
+The step size is controlled by hipmj.integrate.AdaptiveBackwardEuler (first-order local
+error from the linear predictor, integrator.atol_position_m). The friction force enters
+the balance from the last evaluation of the film integrals (Newton repeats until the
+balance with the step's own friction holds to integrator.balance_rtol). MuJoCo holds the
+model as in the rigid massless mode (rotation, translation, wrench written each step).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import SolverError, format_time_s
+from ..film import FilmState
+from ..integrate import AdaptiveBackwardEuler
+from ..reynolds.transient import StepSolveError, TransientFilmStep
+from .massless import MasslessDynamics
+
+__all__ = ["MasslessElasticDynamics"]
+
+#: Newton iterations on the head position per step before the step is rejected
+MAX_NEWTON = 12
+#: a Newton step that reduces the balance residual by less than this factor refreshes dF/de
+#: (otherwise dF/de is Broyden-updated from the step)
+SLOW_NEWTON = 0.5
+DEBUG = False
+
+
+class MasslessElasticDynamics(MasslessDynamics):
+    """dynamics.mode = "massless" with a deformation model other than "none" (selected by
+    MasslessDynamics.create); y = e (m, grid frame)."""
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        s = self.solver
+        self.step_solver = TransientFilmStep(s)
+        n0 = self.step_solver.n0
+        self._p_acc = np.zeros(n0)     # accepted pressure (Pa, finest nodes)
+        self._p_new = np.zeros(n0)     # the tentative step's
+        self._v_acc = np.zeros(3)      # accepted head velocity (m/s)
+        self._t_acc = None             # time of the accepted state (None: not started)
+        self._e_acc = np.zeros(3)
+        self._fric_acc = np.zeros(3)   # friction force of the accepted film (N)
+        self._fric_prev = np.zeros(3)  # and of the state before it, at _t_prev (s)
+        self._t_prev = None
+        self._J = None                 # dF/de (N/m) of the step's pressure force, kept between steps
+        self._pending = None           # (t, e, v, result, load) of the tentative step
+        self._w0 = np.zeros(n0)
+        self.step_newton_iterations = 0
+
+    def make_integrator(self, control):
+        return AdaptiveBackwardEuler(self, self.n, control, on_reject=self.on_reject)
+
+    # ---------------------------------------------------------------- the start
+    def _start(self, t, e):
+        """The accepted state at the run's start: the steady EHL film at e (no squeeze)
+        where it exists, else the undeformed film (p = 0)."""
+        s = self.solver
+        omega = self.loading.omega(t)
+        load = self.loading.load(t)
+        try:
+            r = s.solve(FilmState(e, np.zeros(3), omega), warm=False, tol=self.cfg.solver.tol)
+            np.copyto(self._p_acc, s.pressure.ravel())
+        except SolverError:
+            self._p_acc[:] = 0.0
+            r = self._result(t, e, np.zeros(3), omega, self._p_acc)
+        self.film_solves += 1
+        self._t_acc = t
+        self._e_acc[:] = e
+        self._v_acc[:] = 0.0
+        self._fric_acc[:] = r.friction_N
+        self._write_model(t, e, self._v_acc, r, load, omega)
+        self.record_accepted(t, e, self._v_acc, r, load)
+
+    def _result(self, t, e, v, omega, p):
+        """The FilmResult of pressure p (Pa) at state (e, v, omega): the film refilled with
+        w = K p, the velocity model's surface velocities, the film integrals."""
+        s = self.solver
+        n0 = self.step_solver.n0
+        s.p[:n0] = p
+        s.set_state(e, v, omega)
+        self.step_solver.op.apply(0, s.p[:n0], s.film.w[:n0])
+        s.fill_film_and_velocities()
+        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.film_floor_m, 0.0)
+
+    def _write_model(self, t, e, v, r, load, omega):
+        hip = self.hip
+        hip.set_rotation(self.loading.quaternion(t), omega)
+        hip.set_translation(e, v)
+        hip.set_wrench(r.total_N + load, r.friction_torque_Nm)
+        hip.time = t
+
+    # ---------------------------------------------------------------- one step
+    def implicit_step(self, t, y, h):
+        if self._t_acc is None:
+            self._start(t, y)
+        self._apply_pending()
+        T = self.step_solver
+        t1 = t + h
+        omega = self.loading.omega(t1)
+        load = self.loading.load(t1)
+        f_ext = load + self.m * self.g_grid
+        tol = self.cfg.integrator.balance_rtol * max(float(np.linalg.norm(f_ext)), 1e-9)
+        T.prepare(self._e_acc, self._v_acc, omega, self._p_acc, h)
+        p = self._p_new
+        np.copyto(p, self._p_acc)
+        e = self._e_acc + h * self._v_acc
+        # the friction force of the step, first extrapolated linearly in time from the last
+        # two accepted states (it changes by ~1e-4 of the load per step, more than the balance
+        # tolerance), then the step's own
+        fric = self._fric_acc.copy()
+        if self._t_prev is not None and self._t_acc > self._t_prev:
+            fric += (h / (self._t_acc - self._t_prev)) * (self._fric_acc - self._fric_prev)
+        if self._J is None:
+            T.solve(e, p)
+            self._J = T.force_jacobian()
+            self.jacobian_refreshes += 1
+        res_prev = math.inf
+        R_prev = de = None
+        for k in range(MAX_NEWTON):
+            T.solve(e, p)
+            self.film_solves += 1
+            R = T.pressure_force(p) + fric + f_ext
+            rn = float(np.linalg.norm(R))
+            if DEBUG: print(f"t {t1:.4f} k {k} rn {rn:.3e} tol {tol:.1e} cg {T.cg_iterations}")
+            if de is not None and R_prev is not None:
+                # Broyden's update of dF/de from the step just taken (the pressure force is
+                # piecewise affine in e: exact while the cavitated set holds)
+                self._J += np.outer(R - R_prev - self._J @ de, de) / float(de @ de)
+            if rn <= tol:
+                v = (e - self._e_acc) / h
+                r = self._result(t1, e, v, omega, p)
+                R_full = r.total_N + f_ext
+                if float(np.linalg.norm(R_full)) <= tol:
+                    self._pending = (t1, e.copy(), v, r, load, omega)
+                    self.step_newton_iterations += k + 1
+                    return e
+                fric = r.friction_N.copy()      # the step's own friction: balance again
+                R_prev = de = None
+                res_prev = math.inf
+                continue
+            if rn > SLOW_NEWTON * res_prev:
+                self._J = T.force_jacobian()
+                self.jacobian_refreshes += 1
+            res_prev = rn
+            R_prev = R
+            de = -np.linalg.solve(self._J, R)
+            e = e + de
+        raise StepSolveError(f"massless elastic force balance did not converge at t = {format_time_s(t1)} "
+                             f"in {MAX_NEWTON} Newton iterations (residual {rn:.3e} N, tolerance {tol:.3e} N)")
+
+    def commit(self):
+        t1, e, v, r, load, omega = self._pending
+        np.copyto(self._p_acc, self._p_new)
+        self._t_prev = self._t_acc
+        self._fric_prev[:] = self._fric_acc
+        self._t_acc = t1
+        self._e_acc[:] = e
+        self._v_acc[:] = v
+        self._fric_acc[:] = r.friction_N
+        self._write_model(t1, e, v, r, load, omega)
+        self._pending = ("accepted",) + self._pending
+
+    def _apply_pending(self):
+        """The record of the last accepted state (read by the run loop after the next step)."""
+        if self._pending is not None and self._pending[0] == "accepted":
+            _, t1, e, v, r, load, omega = self._pending
+            self._pending = None
+            self.record_accepted(t1, e, v, r, load)
+
+    def rhs(self, t, y, stage):
+        """Only the run loop's final record: the accepted state (no solve)."""
+        if self._t_acc is None:
+            self._start(t, y)
+        self._apply_pending()
+        self._dy[:] = self._v_acc
+        return self._dy
+
+    def on_reject(self):
+        self.hip.set_state(self._mj_accepted)
+        self._pending = None if self._pending is None or self._pending[0] != "accepted" else self._pending
+
+    def accepted_field(self) -> np.ndarray:
+        return self._p_acc.reshape(self.solver.pressure.shape)
+
+    # ---------------------------------------------------------------- checkpoints
+    def checkpoint_state(self):
+        d = super().checkpoint_state()
+        d.update(p_acc=self._p_acc.copy(), v_acc=self._v_acc.copy(), e_acc=self._e_acc.copy(),
+                 t_acc=-math.inf if self._t_acc is None else self._t_acc, fric_acc=self._fric_acc.copy(),
+                 t_prev=-math.inf if self._t_prev is None else self._t_prev, fric_prev=self._fric_prev.copy(),
+                 J_e=np.zeros((0, 0)) if self._J is None else self._J.copy(),
+                 step_newton_iterations=self.step_newton_iterations)
+        return d
+
+    def restore_state(self, d):
+        super().restore_state(d)
+        self._p_acc[:] = d["p_acc"]
+        self._v_acc[:] = d["v_acc"]
+        self._e_acc[:] = d["e_acc"]
+        t = float(d["t_acc"])
+        self._t_acc = None if t == -math.inf else t
+        self._fric_acc[:] = d["fric_acc"]
+        t = float(d["t_prev"])
+        self._t_prev = None if t == -math.inf else t
+        self._fric_prev[:] = d["fric_prev"]
+        self._J = None if d["J_e"].size == 0 else np.array(d["J_e"])
+        self.step_newton_iterations = int(d["step_newton_iterations"])
+
+    def counters(self) -> dict:
+        T = self.step_solver
+        return dict(step_newton_iterations=self.step_newton_iterations, jacobian_refreshes=self.jacobian_refreshes,
+                    cg_iterations=T.cg_iterations, active_set_iterations=T.active_set_iterations)

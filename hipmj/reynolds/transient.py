@@ -1,0 +1,402 @@
+"""The implicit elastic film step: transient EHL with the squeeze term of the whole film.
+
+With elastic surfaces the squeeze term is the rate of the whole film (issue 13),
+
+    dh/dt = -(V_Ob . e_r) + dw/dt,      h = c - e . e_r + w,   w = K p.
+
+Its deformation part is stiff: in the contact the term S K p / dt is larger than the
+Poiseuille term by 12 mu a^3 / (E' h^3 dt) (about 2e5 for metal-on-metal at 0.5 Pa s,
+a = 4 mm, h = 0.2 um, dt = 1 ms: a squeeze-film time of ~200 s), so an explicit (lagged)
+rate is unstable and the film is advanced with backward Euler in the film thickness:
+
+    A(h_n) p + S (c - e . e_r + K p - h_n) / dt = f0(h_n),    p >= 0 (cavitation),  (Eq. 13 + dh/dt)
+
+A the Poiseuille operator of the solver's finite volumes on the last accepted film h_n
+(the kernels' A, symmetric positive definite), S = Rc^2 sin(theta) (the row scaling of the
+squeeze term in kernels.assemble_level), f0 = -wedge on h_n with the stage's surface
+velocities (the wedge lagged: explicit; its Courant number U dt / dx is ~0.03 at the gait's
+steps). M = A + S K / dt is symmetric positive definite up to the quadrature of K, so the
+cavitation problem is a linear complementarity problem with an SPD matrix: an active-set
+loop around flexible preconditioned conjugate gradients, the preconditioner one linear
+V-cycle of A_l + S_l diag(K_l) / dt on every level l (the level's own self-influence: the
+multilevel diagonal scales each band of wavelengths like the first-kind integral operator
+K does, a BPX-type preconditioner for it).
+
+The eccentricity e enters linearly (through c - e . e_r), so the head position of the step
+follows from the force balance by a Newton iteration on e whose Jacobian (three linear
+solves on the active set) is kept between steps.
+
+Units SI; grid frame; all per-node work in numba.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..errors import SolverError
+from . import kernels as K
+
+__all__ = ["TransientFilmStep", "StepSolveError"]
+
+
+# --------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
+    """y = (A + diag(creact)) x on the interior nodes of a level, 0 on the rim."""
+    for i in range(n_i):
+        for j in range(n_j):
+            idx = o + i * n_j + j
+            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
+                y[idx] = 0.0
+                continue
+            y[idx] = ((aE[idx] + aW[idx] + aN[idx] + aS[idx] + creact[idx]) * x[idx]
+                      - aE[idx] * x[idx + n_j] - aW[idx] * x[idx - n_j]
+                      - aN[idx] * x[idx + 1] - aS[idx] * x[idx - 1])
+
+
+@njit(cache=True)
+def line_gs(o, n_i, n_j, aE, aW, aN, aS, creact, x, b, fixed, use_fixed, reverse, cp, dp):
+    """One line Gauss-Seidel sweep (lines along phi, Thomas algorithm) of (A + diag(creact)) x
+    = b; `fixed` nodes (finest level, use_fixed) stay 0."""
+    for ii in range(1, n_i - 1):
+        i = n_i - 1 - ii if reverse else ii
+        base = o + i * n_j
+        # forward elimination over j = 1 .. n_j - 2
+        for j in range(1, n_j - 1):
+            idx = base + j
+            if use_fixed and fixed[idx]:
+                dg, lo, hi, rhs = 1.0, 0.0, 0.0, 0.0
+            else:
+                dg = aE[idx] + aW[idx] + aN[idx] + aS[idx] + creact[idx]
+                lo = -aS[idx] if j > 1 else 0.0
+                hi = -aN[idx] if j < n_j - 2 else 0.0
+                rhs = b[idx] + aE[idx] * x[idx + n_j] + aW[idx] * x[idx - n_j]
+                if use_fixed:
+                    if j > 1 and fixed[idx - 1]:
+                        lo = 0.0
+                    if j < n_j - 2 and fixed[idx + 1]:
+                        hi = 0.0
+            if j > 1:
+                den = dg - lo * cp[j - 1]
+                cp[j] = hi / den
+                dp[j] = (rhs - lo * dp[j - 1]) / den
+            else:
+                cp[j] = hi / dg
+                dp[j] = rhs / dg
+        x[base + n_j - 2] = dp[n_j - 2]
+        for j in range(n_j - 3, 0, -1):
+            x[base + j] = dp[j] - cp[j] * x[base + j + 1]
+
+
+@njit(cache=True)
+def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, x, b, r):
+    """r = b - (A + diag(creact)) x on the interior, 0 on the rim."""
+    apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, r)
+    for k in range(n_i * n_j):
+        r[o + k] = b[o + k] - r[o + k]
+    for i in range(n_i):
+        for j in range(n_j):
+            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
+                r[o + i * n_j + j] = 0.0
+
+
+@njit(cache=True)
+def restrict_full_weighting(oF, njF, oC, niC, njC, rF, bC):
+    for I in range(niC):
+        for J in range(njC):
+            iC = oC + I * njC + J
+            if I == 0 or J == 0 or I == niC - 1 or J == njC - 1:
+                bC[iC] = 0.0
+                continue
+            iF = oF + (2 * I) * njF + 2 * J
+            bC[iC] = (4.0 * rF[iF] + 2.0 * (rF[iF - 1] + rF[iF + 1] + rF[iF - njF] + rF[iF + njF])
+                      + rF[iF - njF - 1] + rF[iF - njF + 1] + rF[iF + njF - 1] + rF[iF + njF + 1]) / 16.0
+
+
+@njit(cache=True)
+def prolong_add(oC, njC, oF, niF, njF, x, fixed, use_fixed):
+    """x_F += bilinear interpolation of x_C (interior fine nodes, not the fixed ones)."""
+    for i in range(1, niF - 1):
+        I0 = i // 2
+        wi = 0.5 * (i % 2)
+        for j in range(1, njF - 1):
+            idx = oF + i * njF + j
+            if use_fixed and fixed[idx]:
+                continue
+            J0 = j // 2
+            wj = 0.5 * (j % 2)
+            a00 = oC + I0 * njC + J0
+            val = (1.0 - wi) * (1.0 - wj) * x[a00]
+            if wj > 0.0:
+                val += (1.0 - wi) * wj * x[a00 + 1]
+            if wi > 0.0:
+                val += wi * (1.0 - wj) * x[a00 + njC]
+                if wj > 0.0:
+                    val += wi * wj * x[a00 + njC + 1]
+            x[idx] += val
+
+
+@njit(cache=True)
+def vcycle_precondition(L, ni, nj, noff, aE, aW, aN, aS, creact, rin, z, b, r, fixed, nu1, nu2, ncoarse,
+                        cp, dp):
+    """z = one symmetric linear V-cycle for (A_l + diag(creact_l)) on every level applied to
+    the finest-level vector rin (z = 0 at the fixed nodes)."""
+    n0 = ni[0] * nj[0]
+    for k in range(n0):
+        b[k] = 0.0 if fixed[k] else rin[k]
+    for l in range(L):
+        o = noff[l]
+        for k in range(ni[l] * nj[l]):
+            z[o + k] = 0.0
+    for l in range(L - 1):
+        o = noff[l]
+        for s in range(nu1):
+            line_gs(o, ni[l], nj[l], aE, aW, aN, aS, creact, z, b, fixed, l == 0, False, cp, dp)
+        residual_into(o, ni[l], nj[l], aE, aW, aN, aS, creact, z, b, r)
+        if l == 0:
+            for k in range(n0):
+                if fixed[k]:
+                    r[k] = 0.0
+        restrict_full_weighting(o, nj[l], noff[l + 1], ni[l + 1], nj[l + 1], r, b)
+    lc = L - 1
+    for s in range(ncoarse):
+        line_gs(noff[lc], ni[lc], nj[lc], aE, aW, aN, aS, creact, z, b, fixed, lc == 0, s % 2 == 1, cp, dp)
+    for l in range(L - 2, -1, -1):
+        prolong_add(noff[l + 1], nj[l + 1], noff[l], ni[l], nj[l], z, fixed, l == 0)
+        for s in range(nu2):
+            line_gs(noff[l], ni[l], nj[l], aE, aW, aN, aS, creact, z, b, fixed, l == 0, True, cp, dp)
+    for k in range(n0):
+        if fixed[k]:
+            z[k] = 0.0
+
+
+@njit(cache=True)
+def combine_operator(n_i, n_j, aE, aW, aN, aS, S_over_dt, w, x, y, fixed):
+    """y = A x + S_over_dt * w (w = K x) at the free interior nodes of the finest level,
+    0 at the rim and the fixed nodes."""
+    for i in range(n_i):
+        for j in range(n_j):
+            idx = i * n_j + j
+            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1 or fixed[idx]:
+                y[idx] = 0.0
+                continue
+            y[idx] = ((aE[idx] + aW[idx] + aN[idx] + aS[idx]) * x[idx]
+                      - aE[idx] * x[idx + n_j] - aW[idx] * x[idx - n_j]
+                      - aN[idx] * x[idx + 1] - aS[idx] * x[idx - 1] + S_over_dt[idx] * w[idx])
+
+
+@njit(cache=True)
+def dot_masked(n, a, b, fixed):
+    s = 0.0
+    for k in range(n):
+        if not fixed[k]:
+            s += a[k] * b[k]
+    return s
+
+
+@njit(cache=True)
+def active_set_update(n_i, n_j, x, r, fixed):
+    """Primal-dual active-set step of the complementarity problem p >= 0, r = b - M p <= 0
+    where p = 0: a free node that came out negative is fixed at 0, a fixed node whose
+    residual would push it positive is freed. Returns the number of changes."""
+    changes = 0
+    for i in range(1, n_i - 1):
+        for j in range(1, n_j - 1):
+            idx = i * n_j + j
+            if fixed[idx]:
+                if r[idx] > 0.0:
+                    fixed[idx] = False
+                    changes += 1
+            elif x[idx] < 0.0:
+                fixed[idx] = True
+                x[idx] = 0.0
+                changes += 1
+    return changes
+
+
+class StepSolveError(SolverError):
+    """The implicit film step did not converge (the integrator rejects the step)."""
+
+
+class TransientFilmStep:
+    """The backward-Euler elastic film step on one FilmSolver workspace (its grid, film
+    field, velocity model, coefficient arrays and deformation operator).
+
+    prepare(e_n, v_n, omega, p_n, dt): the step's matrix from the accepted state n (film
+    h_n = c - e_n . e_r + K p_n, coefficients and wedge on h_n, surface velocities at the
+    step's end). solve(e, p): the pressure p_{n+1} (Pa, finest nodes, in place) at the head
+    position e (m) of the step's end. The head position of the force balance is found by
+    the caller (hipmj.dynamics.massless) with `force_jacobian` and `pressure_force`.
+    """
+
+    def __init__(self, solver, nu1: int = 1, nu2: int = 1, coarse_sweeps: int = 8,
+                 cg_tol: float = 1e-9, max_cg: int = 400, max_active_set: int = 40):
+        self.s = solver
+        self.op = solver.deformation
+        g = solver.grid
+        self.g = g
+        ntot = int(g.node_offset[-1])
+        ni, nj = int(g.ni[0]), int(g.nj[0])
+        self.ni, self.nj, self.n0 = ni, nj, ni * nj
+        n0 = self.n0
+        self.nu1, self.nu2, self.coarse_sweeps = nu1, nu2, coarse_sweeps
+        self.cg_tol, self.max_cg, self.max_active_set = cg_tol, max_cg, max_active_set
+        self.creact = np.zeros(ntot)
+        self._z, self._b, self._r = np.zeros(ntot), np.zeros(ntot), np.zeros(ntot)
+        m = int(max(g.nj.max(), g.ni.max()))
+        self._cp, self._dp = np.zeros(m), np.zeros(m)
+        self.fixed = np.zeros(n0, np.bool_)
+        self._fixed_work = np.zeros(n0, np.bool_)
+        self._rv, self._zv, self._zold, self._pv, self._q, self._w = (np.zeros(n0) for _ in range(6))
+        self._res = np.zeros(n0)
+        Rc = solver.geometry.Rc_m
+        st, ct = g.sin_theta[:ni], g.cos_theta[:ni]
+        sp, cph = g.sin_phi[:nj], g.cos_phi[:nj]
+        #: S = Rc^2 sin(theta) at the finest nodes (the squeeze term's row scaling), m^2
+        self.S_m2 = np.repeat(Rc * Rc * st, nj)
+        #: e_r at the finest nodes, grid frame, (n0, 3)
+        self.e_r = np.stack([np.outer(st, cph), np.outer(st, sp), np.outer(ct, np.ones(nj))], -1).reshape(n0, 3)
+        wi = np.where((np.arange(ni) == 0) | (np.arange(ni) == ni - 1), 0.5, 1.0)
+        wj = np.where((np.arange(nj) == 0) | (np.arange(nj) == nj - 1), 0.5, 1.0)
+        area = Rc * Rc * float(g.dtheta[0] * g.dphi[0]) * np.outer(wi * st, wj).ravel()
+        #: pressure force on the head F = force_weights.T @ p (N; kernels.film_integrals' trapezoid, Eq. 16)
+        self.force_weights = -area[:, None] * self.e_r
+        self.interior = np.zeros((ni, nj), bool)
+        self.interior[1:-1, 1:-1] = True
+        self.interior = self.interior.ravel()
+        self.S_over_dt = np.zeros(n0)
+        self.h_prev = np.zeros(n0)    # h_n at the finest nodes (m)
+        self.f0 = np.zeros(n0)        # -wedge on h_n
+        self.f_scale = 1.0
+        self.dt = None
+        self.cg_iterations = 0        # counters (benchmarks, the run summary)
+        self.active_set_iterations = 0
+        self.solves = 0
+
+    # ------------------------------------------------------------------ the matrix
+    def prepare(self, e_n, v_n, omega, p_n, dt):
+        """Coefficients of the step from the accepted state n (p_n, Pa, finest nodes)."""
+        s, g, op = self.s, self.g, self.op
+        n0 = self.n0
+        self.dt = float(dt)
+        s.p[:n0] = p_n
+        fl = s.film
+        for l in range(g.levels):
+            o, m = int(g.node_offset[l]), int(g.ni[l] * g.nj[l])
+            if l > 0:
+                K.inject(int(g.node_offset[l - 1]), int(g.nj[l - 1]), o, int(g.ni[l]), int(g.nj[l]), s.p)
+            op.apply(l, s.p[o:o + m], fl.w[o:o + m])
+        s.set_state(e_n, v_n, omega)
+        s.fill_film_and_velocities()
+        K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.sin_theta, g.sin_theta_half,
+                          g.dtheta, g.dphi, s.geometry.Rc_m, s.fluid.mu_Pas, False, s.ut_face, s.up_face,
+                          fl.h_theta, fl.h_phi, fl.dhdt, s.aE, s.aW, s.aN, s.aS, s.f0, s.film_floor_m)
+        Rc = s.geometry.Rc_m
+        for l in range(g.levels):
+            o, ni, nj = int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l])
+            ot = int(g.theta_offset[l])
+            Sl = np.repeat(Rc * Rc * g.sin_theta[ot:ot + ni], nj)
+            c = (Sl * op.diagonal(l) / dt).reshape(ni, nj)
+            c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
+            self.creact[o:o + ni * nj] = c.ravel()
+        np.copyto(self.h_prev, fl.h_node[:n0])
+        np.copyto(self.f0, s.f0[:n0])
+        np.multiply(self.S_m2, self.interior / dt, out=self.S_over_dt)
+        self.f_scale = max(float(np.linalg.norm(self.f0)), float(np.linalg.norm(self.S_over_dt * self.h_prev)) * 1e-6)
+
+    def rhs(self, e, out):
+        """b(e) = f0 - S (c - e . e_r - h_n) / dt at the finest nodes."""
+        c = self.s.geometry.c_m
+        out[:] = self.h_prev + self.e_r @ e - c
+        out *= self.S_over_dt
+        out += self.f0
+        out *= self.interior
+        return out
+
+    def matvec(self, x, y, fixed):
+        self.op.apply(0, x, self._w)
+        combine_operator(self.ni, self.nj, self.s.aE, self.s.aW, self.s.aN, self.s.aS, self.S_over_dt, self._w,
+                         x, y, fixed)
+
+    def precondition(self, r, z):
+        g = self.g
+        s = self.s
+        vcycle_precondition(g.levels, g.ni, g.nj, g.node_offset, s.aE, s.aW, s.aN, s.aS, self.creact, r,
+                            self._z, self._b, self._r, self._fixed_cur, self.nu1, self.nu2, self.coarse_sweeps,
+                            self._cp, self._dp)
+        z[:] = self._z[:self.n0]
+
+    # ------------------------------------------------------------------ the solves
+    def cg(self, b, x, fixed, target):
+        """Flexible preconditioned CG for M x = b on the free interior nodes (x = 0 at the
+        fixed ones), from the given x, to the residual 2-norm `target`; returns the iterations."""
+        n0 = self.n0
+        self._fixed_cur = fixed
+        r, z, zold, pv, q = self._rv, self._zv, self._zold, self._pv, self._q
+        x[fixed] = 0.0
+        x *= self.interior
+        self.matvec(x, q, fixed)
+        np.subtract(b, q, out=r)
+        r[fixed] = 0.0
+        r *= self.interior
+        if math.sqrt(dot_masked(n0, r, r, fixed)) <= target:
+            return 0
+        self.precondition(r, z)
+        pv[:] = z
+        rz = dot_masked(n0, r, z, fixed)
+        for it in range(1, self.max_cg + 1):
+            self.matvec(pv, q, fixed)
+            al = rz / dot_masked(n0, pv, q, fixed)
+            x += al * pv
+            r -= al * q
+            if math.sqrt(dot_masked(n0, r, r, fixed)) <= target:
+                self.cg_iterations += it
+                return it
+            zold[:] = z
+            self.precondition(r, z)
+            rz_new = dot_masked(n0, r, z, fixed)
+            beta = (rz_new - dot_masked(n0, r, zold, fixed)) / rz   # Polak-Ribiere: flexible
+            rz = rz_new
+            pv *= beta
+            pv += z
+        self.cg_iterations += self.max_cg
+        raise StepSolveError(f"conjugate gradients did not reach the residual {target:.3e} in {self.max_cg} "
+                             f"iterations (residual {math.sqrt(dot_masked(n0, r, r, fixed)):.3e})")
+
+    def solve(self, e, p):
+        """The complementarity problem at head position e (m): p (Pa, finest nodes, warm
+        start in, solution out, 0 at the rim and where cavitated). Returns the CG iterations."""
+        b = self.rhs(e, self._res)
+        fixed = self.fixed
+        np.logical_and(p <= 0.0, self.interior, out=fixed)
+        its = 0
+        for k in range(self.max_active_set):
+            its += self.cg(b, p, fixed, self.cg_tol * self.f_scale)
+            self.matvec(p, self._q, self._fixed_work)       # the full residual at all interior nodes
+            r = self._q
+            np.subtract(b, r, out=r)
+            r *= self.interior
+            self.active_set_iterations += 1
+            if active_set_update(self.ni, self.nj, p, r, fixed) == 0:
+                self.solves += 1
+                return its
+        raise StepSolveError(f"the cavitated set did not settle in {self.max_active_set} active-set iterations")
+
+    def force_jacobian(self, fixed=None):
+        """dF/de (N/m, 3 x 3) of the pressure force at the current active set (three linear
+        solves: p is affine in e while the set does not change)."""
+        fixed = self.fixed if fixed is None else fixed
+        J = np.empty((3, 3))
+        x = np.zeros(self.n0)
+        for k in range(3):
+            bk = self.S_over_dt * self.e_r[:, k]
+            x[:] = 0.0
+            self.cg(bk, x, fixed, 1e-8 * float(np.linalg.norm(bk)))
+            J[:, k] = self.force_weights.T @ x
+        return J
+
+    def pressure_force(self, p):
+        """Pressure force on the head (N, grid frame) of the finest-level field p (Eq. 16)."""
+        return self.force_weights.T @ p

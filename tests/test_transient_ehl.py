@@ -1,0 +1,145 @@
+"""Transient EHL in the massless mode (issue 13 item 1): backward Euler in the whole film,
+dh/dt = -(V_Ob . e_r) + dw/dt (hipmj.reynolds.transient, hipmj.dynamics.massless_ehl)."""
+import math
+
+import numpy as np
+import pytest
+
+from hipmj.config import load_config
+from hipmj.ehl import film_solver
+from hipmj.equilibrium import steady_equilibrium
+from hipmj.grid import cup_apex
+from hipmj.reynolds.transient import TransientFilmStep
+from hipmj.simulate import ConstantLoading, simulate
+
+A = cup_apex(math.pi / 4)
+BASE = ("grid.n_theta=32", "grid.n_phi=32", "bearing.material='mom'", "dynamics.gravity_anatomical_mps2=[0,0,0]",
+        "dynamics.mode='massless'", "film.squeeze=true")
+W0, OMEGA = 1500.0 * A, np.array([0.0, 0.0, 1.5])
+
+
+@pytest.fixture(scope="module")
+def steady():
+    cfg = load_config(overrides=BASE)
+    solver = film_solver(cfg)
+    eq = steady_equilibrium(solver, W0, OMEGA)
+    return cfg, solver, eq
+
+
+def test_steady_ehl_film_is_a_fixed_point_of_the_step(steady):
+    """The steady EHL film (coupled FAS multigrid, hipmj.reynolds.ehl) solves the backward-Euler
+    step (PCG complementarity solve, a different method) at the same e for any step size: the
+    squeeze term vanishes when h_{n+1} = h_n, so p_{n+1} = p_n and the force balance holds."""
+    cfg, solver, eq = steady
+    p_eq = solver.pressure.ravel().copy()
+    T = TransientFilmStep(solver)
+    for dt in (1e-4, 1e-2):
+        T.prepare(eq.e_m, np.zeros(3), OMEGA, p_eq, dt)
+        p = p_eq.copy()
+        T.solve(eq.e_m, p)
+        assert np.abs(p - p_eq).max() < 1e-5 * p_eq.max(), dt
+        F = T.pressure_force(p) + eq.film.friction_N + W0
+        assert np.linalg.norm(F) < 1e-5 * 1500.0, (dt, F)
+
+
+def test_force_jacobian_equals_finite_difference(steady):
+    """The pressure force is affine in e while the cavitated set holds: dF/de from three linear
+    solves equals a central difference of full complementarity solves at +-0.1 nm (to 1 %: the cavitated set shifts by a node here and there)."""
+    cfg, solver, eq = steady
+    T = TransientFilmStep(solver)
+    p_eq = solver.pressure.ravel().copy()
+    T.prepare(eq.e_m, np.zeros(3), OMEGA, p_eq, 1e-3)
+    p = p_eq.copy()
+    T.solve(eq.e_m, p)
+    J = T.force_jacobian()
+    d = 1e-10
+    for k in range(3):
+        fp, fm = [], []
+        for s, out in ((d, fp), (-d, fm)):
+            e = eq.e_m.copy()
+            e[k] += s
+            q = p_eq.copy()
+            T.solve(e, q)
+            out.append(T.pressure_force(q))
+        fd = (fp[0] - fm[0]) / (2 * d)
+        np.testing.assert_allclose(J[:, k], fd, rtol=0, atol=1e-2 * np.abs(J).max())
+
+
+def _run(extra, t_end, loading):
+    cfg = load_config(overrides=BASE + tuple(extra))
+    out = simulate(cfg, loading=loading, t_end_s=t_end)
+    assert out.status == "completed", out.message
+    return out
+
+
+@pytest.fixture(scope="module")
+def load_step_runs(steady):
+    """From the steady balance at 1.5 kN the load jumps to 2 kN; fixed steps of 4, 2, 1 and
+    0.5 ms (atol huge: the controller keeps h = h_max)."""
+    cfg, solver, eq = steady
+    e_um = ",".join(f"{x * 1e6:.15g}" for x in eq.e_m)
+    runs = {}
+    for h in (4e-3, 2e-3, 1e-3, 5e-4):
+        extra = ("initial.mode='given'", "initial.frame='grid'", f"initial.e_um=[{e_um}]",
+                 f"integrator.h_initial_s={h}", f"integrator.h_max_s={h}", "integrator.atol_position_m=1.0")
+        runs[h] = _run(extra, 0.04, ConstantLoading(W0 * 2000.0 / 1500.0, OMEGA))
+    return runs
+
+
+def test_load_step_converges_first_order_in_the_step(load_step_runs):
+    """Backward Euler: the change of e at t = 40 ms between successive step halvings halves
+    too (observed order log2(|e_4 - e_2| / |e_2 - e_1|) and the next one within 0.8-1.25)."""
+    e = {h: load_step_runs[h].e_final_m for h in load_step_runs}
+    d1 = float(np.linalg.norm(e[4e-3] - e[2e-3]))
+    d2 = float(np.linalg.norm(e[2e-3] - e[1e-3]))
+    d3 = float(np.linalg.norm(e[1e-3] - e[5e-4]))
+    o1, o2 = math.log2(d1 / d2), math.log2(d2 / d3)
+    assert 0.8 < o1 < 1.25 and 0.8 < o2 < 1.25, (d1, d2, d3, o1, o2)
+    # the head has moved by far more than the step error (the elastic approach under +500 N)
+    assert float(np.linalg.norm(e[5e-4] - load_step_runs[5e-4].records["e_m"][0])) > 20 * d1
+
+
+def test_force_balance_holds_at_every_record(load_step_runs):
+    """Massless: fluid pressure + friction + load = 0 at every accepted state, to
+    integrator.balance_rtol (1e-5) of the load (after the given initial state, the 1.5 kN
+    balance, which the 2 kN step leaves out of balance by 500 N)."""
+    rec = load_step_runs[1e-3].records[1:]
+    R = rec["fluid_N"] + rec["friction_N"] + rec["load_N"]
+    assert np.linalg.norm(R, axis=1).max() < 1e-5 * 2000.0
+
+
+def test_film_barely_thins_under_a_load_step(load_step_runs):
+    """The squeeze-film time of the deformed contact is far longer than the 40 ms run (about
+    12 mu a^3 / (E' h^3) ~ 1e2 s): a 33 % load step is carried by more deformation, not by a
+    thinner film: hmin changes by < 2 % while the peak pressure rises."""
+    rec = load_step_runs[1e-3].records
+    h0, h1 = rec["hmin_m"][0], rec["hmin_m"][-1]
+    assert abs(h1 - h0) < 0.02 * h0, (h0, h1)
+    assert rec["pmax_Pa"][-1] > 1.05 * rec["pmax_Pa"][0]
+
+
+def test_rigid_limit_equals_the_rigid_squeeze_film_solve():
+    """With K = 0 (hipmj.elastic RigidOperator) the backward-Euler step from h_n = c - (e - v dt).e_r
+    is the rigid Reynolds equation with the squeeze term dh/dt = -(v . e_r) at e: its PCG
+    complementarity solve equals the rigid cavitating multigrid (a different method) to the
+    solvers' tolerances."""
+    from hipmj.elastic.operators import RigidOperator
+    from hipmj.film import FilmSolver, FilmState
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32"))
+    c = cfg.geometry.c_m
+    e = 0.6 * c * A
+    v = np.array([2e-6, -1e-6, 3e-6])
+    dt = 1e-3
+    rigid = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, True)
+    ref = rigid.solve(FilmState.of(e, v, OMEGA), warm=False, tol=1e-10)
+    host = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, False,
+                      deformation=RigidOperator)
+    T = TransientFilmStep(host)
+    T.prepare(e, v, OMEGA, np.zeros(T.n0), dt)
+    T.h_prev[:] = c - T.e_r @ (e - v * dt)
+    p = np.zeros(T.n0)
+    T.solve(e, p)
+    P = ref.pressure_Pa.ravel()
+    assert np.abs(p - P).max() < 1e-6 * P.max()
+    np.testing.assert_allclose(T.pressure_force(p), ref.force_N, rtol=1e-6)
+    assert np.array_equal(p > 0.0, P > 0.0)      # the same cavitated set
