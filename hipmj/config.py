@@ -490,7 +490,8 @@ _LINER_VALUES = ("liner_thickness_m", "liner_E_Pa", "liner_nu")
 class Bearing:
     """Bearing materials and surface deformation.
 
-    material: a named pair of hipmj.elastic.materials (rigid: the paper; mom, coc, coc-zta,
+    material: a named pair of hipmj.elastic.materials (mom: the default, CoCrMo on CoCrMo;
+    rigid: the paper, kept by the paper presets; coc, coc-zta,
     mop, cop; values and sources in the README, "Bearing materials") or 'custom'. A named
     pair fills every value left unset; a value given overrides it. head/cup E (Pa) and nu:
     the two bearing surfaces; with a liner (liner_thickness_m, liner_E_Pa, liner_nu: a soft
@@ -499,7 +500,7 @@ class Bearing:
     deformation: a hipmj.elastic model ('none', 'half-space', 'constrained-column') or
     'auto': none for rigid, constrained-column with a liner, half-space otherwise.
     """
-    material: str = "rigid"
+    material: str = "mom"
     deformation: str = "auto"
     head_E_Pa: float | None = None
     head_nu: float | None = None
@@ -756,8 +757,13 @@ SECTION_CLASSES = {"geometry": Geometry, "fluid": Fluid, "grid": GridSpec, "solv
 #: no squeeze term, the paper's e0/v0 (anatomical frame, see README), error control tight
 #: against hmin and the film-frequency step cap.
 PRESETS: dict[str, dict] = {
+    # the everyday run (the dataclass defaults): the paper's geometry and viscosity on
+    # CoCrMo-on-CoCrMo surfaces (bearing.material = "mom": the coupled EHL film, massless with
+    # the squeeze term of the whole film); bearing.material = "rigid" gives the paper's
+    # rigid surfaces, which the paper presets keep
     "default": {},
     "paper": {
+        "bearing": {"material": "rigid"},
         "film": {"squeeze": False},
         "dynamics": {"mode": "inertial"},
         "initial": {"mode": "given", "e_um": [1.4, -5.57, 29.32], "v_mps": [-0.0052, 0.0018, 0.0006],
@@ -769,6 +775,7 @@ PRESETS: dict[str, dict] = {
     # the paper's numerics as printed: 0.1 um threshold, halving, no step cap, 250x250
     # (256: the nearest size multigrid can coarsen)
     "paper-literal": {
+        "bearing": {"material": "rigid"},
         "film": {"squeeze": False},
         "dynamics": {"mode": "inertial"},
         "grid": {"n_theta": 256, "n_phi": 256},

@@ -371,8 +371,11 @@ class AdaptiveBackwardEuler:
     SolverError when the step's solves fail, which rejects it and retries with h / 4) and
     commit() (the tentative state becomes the accepted one). The local error is estimated
     from the linear predictor through the last two accepted states, y_p = y + h (y - y_prev)
-    / h_prev: LTE = h / (h + h_prev) (y_new - y_p) (-h^2 y'' / 2 for both); on the first
-    step (no y_prev) LTE = (y_new - y) / 2. err = max |LTE| / (atol + rtol max(|y|, |y_new|));
+    / h_prev: LTE = h / (h + h_prev) (y_new - y_p) (-h^2 y'' / 2 for both); on the second
+    step (no y_prev) LTE = (y_new - y) / 2. The first step (of h_initial) is the consistent
+    initialisation of the differential-algebraic system and is accepted without an error
+    estimate: a massless head on elastic surfaces moves at once to where the deformation of
+    the start's film carries the load (a state given away from that balance jumps there). err = max |LTE| / (atol + rtol max(|y|, |y_new|));
     accepted iff err <= 1; h_new = h clip(safety err^-1/2, shrink_min, grow_max) (first
     order: the error grows with h^2). Same interface as AdaptiveCashKarp (step, advance,
     checkpoint_state, restore_state, n_rejected)."""
@@ -403,6 +406,8 @@ class AdaptiveBackwardEuler:
 
     def _error(self, y, y_new, h) -> float:
         c = self.control
+        if self.n_accepted == 0:
+            return 0.0      # the consistent initialisation (see the class docstring)
         if self._h_prev > 0.0:
             lte = (h / (h + self._h_prev)) * (y_new - (y + (h / self._h_prev) * (y - self._y_prev)))
         else:
@@ -446,7 +451,7 @@ class AdaptiveBackwardEuler:
             fac = 1.0
         self.h = min(max(h if last and h_try < h else h_try * fac, c.h_min), c.h_max)
         self._y_prev[:] = y
-        self._h_prev = h_try
+        self._h_prev = h_try if self.n_accepted > 1 else 0.0   # no predictor through the initialisation
         return AcceptedStep(t_end if last else t + h_try, y_new.copy(), h_try, err, n_rej)
 
     advance = AdaptiveCashKarp.advance

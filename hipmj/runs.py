@@ -170,7 +170,7 @@ def _read_json(path: Path, out) -> dict:
 #: checkpoint entries that must be finite numbers for a run to continue from it
 _FINITE_CHECKPOINT_KEYS = ("t", "y", "h", "t_end", "steps", "n_records", "p_work", "bank", "prev", "mj_state")
 #: the integrator's entries (the dynamics add theirs: DynamicsBase.restore_state reads them)
-_INTEGRATOR_CHECKPOINT_KEYS = ("t", "y", "steps", "next_field", "n_records", "h", "err_prev",
+_INTEGRATOR_CHECKPOINT_KEYS = ("t", "y", "steps", "next_field", "n_records", "h",
                                "n_accepted", "n_rejected", "n_rhs", "t_end")
 
 

@@ -114,6 +114,7 @@ class MasslessElasticDynamics(MasslessDynamics):
         load = self.loading.load(t1)
         f_ext = load + self.m * self.g_grid
         tol = self.cfg.integrator.balance_rtol * max(float(np.linalg.norm(f_ext)), 1e-9)
+        first = self._t_prev is None       # the consistent initialisation (AdaptiveBackwardEuler)
         T.prepare(self._e_acc, self._v_acc, omega, self._p_acc, h)
         p = self._p_new
         np.copyto(p, self._p_acc)
@@ -141,7 +142,8 @@ class MasslessElasticDynamics(MasslessDynamics):
                 # piecewise affine in e: exact while the cavitated set holds)
                 self._J += np.outer(R - R_prev - self._J @ de, de) / float(de @ de)
             if rn <= tol:
-                v = (e - self._e_acc) / h
+                # the initialisation's jump is not a velocity: the head starts at rest there
+                v = np.zeros(3) if first else (e - self._e_acc) / h
                 r = self._result(t1, e, v, omega, p)
                 R_full = r.total_N + f_ext
                 if float(np.linalg.norm(R_full)) <= tol:
@@ -219,6 +221,12 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._fric_prev[:] = d["fric_prev"]
         self._J = None if d["J_e"].size == 0 else np.array(d["J_e"])
         self.step_newton_iterations = int(d["step_newton_iterations"])
+        if self._t_acc is not None:
+            # the record of the accepted state, recomputed from it exactly as commit() had it
+            t, e, v = self._t_acc, self._e_acc.copy(), self._v_acc.copy()
+            omega = self.loading.omega(t)
+            r = self._result(t, e, v, omega, self._p_acc)
+            self._pending = ("accepted", t, e, v, r, self.loading.load(t), omega)
 
     def counters(self) -> dict:
         T = self.step_solver
