@@ -114,15 +114,20 @@ def solve_film(e_m, v_mps=(0.0, 0.0, 0.0), omega_radps=(0.0, 0.0, 0.0), cfg: Run
                squeeze: bool | None = None):
     """One cold film solve at eccentricity e (m), head-centre velocity v (m/s) and angular
     velocity omega (rad/s), grid frame, with the geometry, fluid, grid, solver options,
-    velocity model and contact model of `cfg` (default: `load_config()`); `squeeze`
+    velocity model, contact model and bearing surfaces (rigid, or elastic: the coupled EHL
+    solve of `hipmj film`) of `cfg` (default: `load_config()`); `squeeze`
     overrides film.squeeze. Returns a `hipmj.film.FilmResult` (force_N, friction_N,
     friction_torque_Nm, hmin_m, pmax_Pa, pressure_Pa, ...; its own copy of the field)."""
     from .film import FilmSolver, FilmState
     from .reynolds.modifiers import flow_factor_model
     cfg = load_config() if cfg is None else cfg
     sq = cfg.film.squeeze if squeeze is None else bool(squeeze)
-    solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, sq, cfg.contact,
-                        flow_factors=flow_factor_model(cfg))
+    if cfg.bearing.deformation_model != "none":   # elastic surfaces: the coupled EHL solve of `hipmj film`
+        from .ehl import film_solver
+        solver = film_solver(cfg, sq)
+    else:
+        solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, sq, cfg.contact,
+                            flow_factors=flow_factor_model(cfg))
     return solver.solve(FilmState.of(e_m, v_mps, omega_radps), warm=False).copy()
 
 

@@ -383,8 +383,8 @@ def cases() -> list[Case]:
                       ("cup.inclination_deg=120", "cup.inclination_deg"), ("film.squeeze=false", "film.squeeze"),
                       ("output.field_interval_s=0", "output.field_interval_s")):
         if text == "initial.mode=\"given\"":
-            bad("set initial.e_um outside the clearance", run + ["--set", text, "--set", "initial.e_um=[0,0,31]"],
-                "initial.e_um")
+            bad("set initial.e_um outside the clearance", run + ["--set", text, "--set", "initial.e_um=[0,0,31]",
+                                                                 "--set", 'bearing.material="rigid"'], "initial.e_um")
             continue
         bad(f"--set {text}", run + ["--set", text], fld)
     bad("contact roughness >= clearance", run + ["--set", "contact.model=\"asperity\"", "--set", "contact.sigma_m=40e-6"],
@@ -450,7 +450,8 @@ def cases() -> list[Case]:
     C.append(Case("film --e -19,19,0 (space)", ["film", "--e", "-19,19,0", "--n", "16", "--json"], "ok"))
     C.append(Case("film --e=-19,19,0", ["film", "--e=-19,19,0", "--n", "16"], "ok"))
     C.append(Case("film --omega -2,0,0 --v -0.001,0,0", ["film", "--omega", "-2,0,0", "--v", "-1e-3,0,0", "--n", "16"], "ok"))
-    bad("film --e 0,31,0 outside the clearance", ["film", "--e", "0,31,0", "--n", "16"], "--e")
+    bad("film --e 0,31,0 outside the clearance", ["film", "--e", "0,31,0", "--n", "16", "--set", 'bearing.material="rigid"'],
+        "--e")
     bad("film --e 1,2", ["film", "--e", "1,2"])
     bad("film --e nan,0,0", ["film", "--e", "nan,0,0"])
     bad("film --n 4", ["film", "--n", "4"], "grid.n_theta")

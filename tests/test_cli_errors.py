@@ -32,7 +32,8 @@ BAD_TOML = [
     ("[run]\ncycles = 2.5\n", "run.cycles", "integer"),
     ("[film]\nsqueeze = false\n", "film.squeeze", "massless mode needs the squeeze term"),
     ("[film]\nvelocity_model = \"booker\"\n", "film.velocity_model", "unknown velocity model"),
-    ("[initial]\nmode = \"given\"\ne_um = [0, 0, 31]\n", "initial.e_um", "not inside the clearance"),
+    ("[bearing]\nmaterial = \"rigid\"\n[initial]\nmode = \"given\"\ne_um = [0, 0, 31]\n", "initial.e_um",
+     "not inside the clearance"),
     ("[integrator]\nrtol = nan\n", "integrator.rtol", "finite"),
     ("[cup]\ninclination_deg = 120\n", "cup.inclination_deg", "degrees"),
     ("[gait]\nformat = \"c3d\"\n", "gait.format", "unknown format"),
@@ -133,7 +134,7 @@ def test_bad_film_arguments(capsys, argv, field, fragment):
 
 
 def test_film_head_outside_the_clearance(capsys):
-    rc = main(["film", "--n", "16", "--e", "0,40,0"])
+    rc = main(["film", "--n", "16", "--e", "0,40,0", "--set", 'bearing.material="rigid"'])
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("hipmj: error: --e: |e| = 40 um is not inside the clearance c = 30 um"), err
     assert "(fix: " in err

@@ -94,8 +94,10 @@ BAD_CONFIGS = [
     ({"run": {"cycles": -2}}, "run.cycles", ">= 1"),
     ({"run": {"t_start_s": -1.0}}, "run.t_start_s", ">= 0"),
     ({"run": {"duration_s": -1.0}}, "run.duration_s", ">= 0"),
-    ({"initial": {"mode": "given", "e_um": [0.0, 0.0, 30.0]}}, "initial.e_um", "not inside the clearance"),
-    ({"initial": {"mode": "given", "e_um": [25.0, 25.0, 0.0]}}, "initial.e_um", "not inside the clearance"),
+    ({"bearing": {"material": "rigid"}, "initial": {"mode": "given", "e_um": [0.0, 0.0, 30.0]}}, "initial.e_um",
+     "not inside the clearance"),
+    ({"bearing": {"material": "rigid"}, "initial": {"mode": "given", "e_um": [25.0, 25.0, 0.0]}}, "initial.e_um",
+     "not inside the clearance"),
     ({"integrator": {"atol_position_m": 0.0}}, "integrator.atol_position_m", "positive"),
     ({"integrator": {"atol_velocity_mps": -1.0}}, "integrator.atol_velocity_mps", "positive"),
     ({"integrator": {"balance_rtol": 0.0}}, "integrator.balance_rtol", "positive"),
@@ -157,7 +159,7 @@ BAD_CONFIGS = [
     ({"bearing": {"material": "mop", "liner_thickness_m": 0.02}}, "bearing.liner_thickness_m", "cup radius"),
     ({"bearing": {"material": "mom", "head_Rq_m": 30e-6}}, "bearing.head_Rq_m", "not below the clearance"),
     ({"bearing": {"material": "mom", "cup_Rq_m": -1e-9}}, "bearing.cup_Rq_m", ">= 0"),
-    ({"bearing": {"deformation": "half-space"}}, "bearing.deformation", "needs elastic surfaces"),
+    ({"bearing": {"material": "rigid", "deformation": "half-space"}}, "bearing.deformation", "needs elastic surfaces"),
     ({"bearing": {"material": "coc", "deformation": "constrained-column"}}, "bearing.deformation", "needs a liner"),
 ]
 
@@ -500,10 +502,14 @@ def test_model_from_non_string():
 
 def test_bearing_named_pairs_auto_model_and_overrides():
     """Named pairs resolve to their values; E* by Johnson's 1/E* = sum (1 - nu^2)/E; the
-    presets stay rigid; --set picks a pair; a value given overrides the pair's."""
-    for name in ("default", "paper", "paper-literal"):
+    default is CoCrMo on CoCrMo, the paper presets stay rigid; --set picks a pair; a value
+    given overrides the pair's."""
+    d = load_config(None, "default").bearing
+    assert d.material == "mom" and d.deformation_model == "half-space"
+    for name in ("paper", "paper-literal"):
         b = load_config(None, name).bearing
         assert b.material == "rigid" and b.deformation_model == "none" and b.reduced_modulus_Pa == INF
+    assert load_config(None, "default", ('bearing.material="rigid"',)).bearing.reduced_modulus_Pa == INF
     mom = load_config(None, "default", ('bearing.material="mom"',)).bearing
     # CoCrMo/CoCrMo 230 GPa, nu 0.3: E* = 230e9 / (2 * 0.91) = 126.37 GPa
     assert mom.reduced_modulus_Pa == pytest.approx(126.3736e9, rel=1e-5) and mom.deformation_model == "half-space"

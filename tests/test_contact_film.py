@@ -80,12 +80,13 @@ def test_config_validation():
     with pytest.raises(ConfigError, match="asperity model"):
         FilmSolver(grid=GRID, contact=Contact(model="greenwood-tripp"))
     with pytest.raises(ConfigError, match="bearing.material"):
-        load_config(overrides=('contact.model="greenwood-tripp"',))          # rigid bearing
-    # elastic surfaces are accepted (hipmj.contact.elastic); the squeeze-film modes stay refused there
+        load_config(overrides=('contact.model="greenwood-tripp"', 'bearing.material="rigid"'))
+    # elastic surfaces are accepted (hipmj.contact.elastic); the massless mode's transient EHL
+    # step does not carry asperity pressure yet: refused there
     elastic = load_config(overrides=('contact.model="greenwood-tripp"', 'bearing.material="mom"'))
     assert elastic.bearing.deformation_model == "half-space"
     from hipmj.simulate import prepare
-    with pytest.raises(ConfigError, match="film.squeeze"):
+    with pytest.raises(ConfigError, match="contact.model.*massless"):
         prepare(elastic)                                                      # the massless default
     with pytest.raises(ConfigError, match="bearing.head_Rq_m"):
         load_config(overrides=('contact.model="greenwood-tripp"', 'bearing.material="mom"',

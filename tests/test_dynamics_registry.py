@@ -59,7 +59,8 @@ def test_a_registered_mode_runs_through_the_loop(held, capsys):
     from hipmj.cli import build_parser
     e0_um = [2.0, 20.0, 3.0]
     cfg = load_config(overrides=["dynamics.mode=test-held", "film.squeeze=false", "grid.n_theta=16", "grid.n_phi=16",
-                                 "initial.mode=given", "initial.frame=grid", f"initial.e_um={e0_um}"])
+                                 "initial.mode=given", "initial.frame=grid", f"initial.e_um={e0_um}",
+                                 "bearing.material=rigid"])
     assert cfg.integrator.film_tolerance("test-held") == 1e-9
     W, om = np.array([0.0, 500.0, 0.0]), np.array([0.0, 0.0, 2.0])
     out = simulate(cfg, loading=ConstantLoading(W, om), t_end_s=2e-4)

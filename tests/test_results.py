@@ -159,7 +159,7 @@ def test_solver_failures_are_retried_smaller_then_reported(monkeypatch):
 
     monkeypatch.setattr(FilmSolver, "solve", solve)
     base = ("grid.n_theta=32", "grid.n_phi=32", "initial.mode='given'", "initial.frame='grid'",
-            "initial.e_um=[-15,15,0]")
+            "initial.e_um=[-15,15,0]", "bearing.material='rigid'")
     cfg = load_config(overrides=base)
     clean = simulate(cfg, t_end_s=0.05)
     n_clean = calls["n"]

@@ -169,7 +169,7 @@ def test_flow_factor_config():
         Contact(flow_factors="christensen")
     assert ex.value.field == "contact.flow_factors"
     with pytest.raises(ConfigError) as ex:
-        RunConfig(contact=PATIR_CHENG)              # material 'rigid': smooth, Rq 0
+        RunConfig(contact=PATIR_CHENG, bearing=Bearing(material="rigid"))   # smooth, Rq 0
     assert ex.value.field == "bearing.head_Rq_m"
     with pytest.raises(ConfigError) as ex:
         FilmSolver(grid=GridSpec(16, 16), contact=PATIR_CHENG)

@@ -103,7 +103,7 @@ def test_smooth_run_has_no_asperity_load_and_full_film(tmp_path):
 def test_no_roughness_writes_empty_cells_and_json_null(tmp_path):
     """The paper's rigid smooth bearing: lambda and regime are empty cells (read as NaN),
     the phase table's lambda entries null in summary.json; the friction factor exists."""
-    cfg = load_config(overrides=("grid.n_theta=16", "grid.n_phi=16"))
+    cfg = load_config(overrides=("grid.n_theta=16", "grid.n_phi=16", 'bearing.material="rigid"'))
     run_to_folder(cfg, tmp_path / "r", progress=False, t_end_s=0.005)
     lines = (tmp_path / "r" / "series.csv").read_text().splitlines()
     header = lines[0].split(",")

@@ -18,7 +18,7 @@ C, RC, MU = 30e-6, 0.014, 0.5
 
 def cfg_for(*extra, n=32):
     base = (f"grid.n_theta={n}", f"grid.n_phi={n}", "dynamics.gravity_anatomical_mps2=[0,0,0]",
-            "initial.mode='given'", "initial.frame='grid'")
+            "initial.mode='given'", "initial.frame='grid'", "bearing.material='rigid'")
     return load_config(overrides=base + tuple(extra))
 
 
@@ -125,7 +125,7 @@ def test_paper_setup_without_squeeze_ruptures_and_says_so():
 
 
 def test_short_coupled_run_is_deterministic():
-    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32"))
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "bearing.material='rigid'"))
     a = simulate(cfg, t_end_s=0.01).records
     b = simulate(cfg, t_end_s=0.01).records
     assert len(a) > 3
@@ -134,7 +134,7 @@ def test_short_coupled_run_is_deterministic():
 
 def test_massless_balance_holds_at_every_record():
     """Massless mode: fluid + friction + load + m g = 0 at each accepted state."""
-    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32"))
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "bearing.material='rigid'"))
     out = simulate(cfg, t_end_s=0.02)
     r = out.records
     from hipmj.simulate import Loading

@@ -21,7 +21,7 @@ CASES = [(0.3, (0.0, -29.0, 0.0)), (0.0, (0.0, -29.0, 0.0)), (0.3, (1.4, -5.57, 
 
 @pytest.mark.parametrize("t0,e_um", CASES)
 def test_first_balance_from_a_state_away_from_equilibrium(t0, e_um):
-    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "initial.mode='given'",
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "initial.mode='given'", "bearing.material='rigid'",
                                  f"initial.e_um=[{e_um[0]},{e_um[1]},{e_um[2]}]",
                                  f"run.t_start_s={t0}", "run.duration_s=0.001"))
     out = simulate(cfg)

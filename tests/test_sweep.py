@@ -133,7 +133,7 @@ def test_failed_cases_recorded_and_others_complete(tmp_path, monkeypatch, capsys
               "initial.mode": ["equilibrium", "equilibrium", "equilibrium", "given"],
               "initial.e_um": [[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 10]]}
     lines = ['[grid]', 'n_theta = 16', 'n_phi = 16', '[output]', 'rerun = false', 'plots = false',
-             '[sweep]', 'name = "fail"', 'mode = "zip"', f'until_s = {UNTIL}', '[sweep.parameters]']
+             '[bearing]', 'material = "rigid"', '[sweep]', 'name = "fail"', 'mode = "zip"', f'until_s = {UNTIL}', '[sweep.parameters]']
     lines += [f'"{k}" = {json.dumps(v)}' for k, v in params.items()]
     f = tmp_path / "SWEEP.toml"
     f.write_text("\n".join(lines) + "\n")

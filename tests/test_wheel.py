@@ -52,7 +52,8 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     for p in where:   # the installed package and its shipped files, not the checkout's
         assert Path(p).resolve().is_relative_to((tmp_path / "venv").resolve()), where
     hipmj_cmd = str(tmp_path / "venv" / "bin" / "hipmj")
-    film = json.loads(_sh([hipmj_cmd, "film", "--n", "16", "--e", "0,27,0", "--omega", "0,0,2", "--json"], work, env))
+    film = json.loads(_sh([hipmj_cmd, "film", "--n", "16", "--e", "0,27,0", "--omega", "0,0,2", "--json",
+                            "--set", 'bearing.material="rigid"'], work, env))
     # h = c - |e| at the film's thinnest point (Eq. 15): 30 - 27 um
     assert film["hmin_um"] == pytest.approx(3.0, rel=1e-9)
     # the same solve in this checkout's process gives the same force

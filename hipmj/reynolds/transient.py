@@ -15,7 +15,7 @@ A the Poiseuille operator of the solver's finite volumes on the last accepted fi
 (the kernels' A, symmetric positive definite), S = Rc^2 sin(theta) (the row scaling of the
 squeeze term in kernels.assemble_level), f0 = -wedge on h_n with the stage's surface
 velocities (the wedge lagged: explicit; its Courant number U dt / dx is ~0.03 at the gait's
-steps). M = A + S K / dt is symmetric positive definite up to the quadrature of K, so the
+steps; the coefficient modifiers of the assembly, flow factors and mu(p), from p_n). M = A + S K / dt is symmetric positive definite up to the quadrature of K, so the
 cavitation problem is a linear complementarity problem with an SPD matrix: an active-set
 loop around flexible preconditioned conjugate gradients, the preconditioner one linear
 V-cycle of A_l + S_l diag(K_l) / dt on every level l (the level's own self-influence: the
@@ -292,7 +292,7 @@ class TransientFilmStep:
         s.fill_film_and_velocities()
         K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.sin_theta, g.sin_theta_half,
                           g.dtheta, g.dphi, s.geometry.Rc_m, s.fluid.mu_Pas, False, s.ut_face, s.up_face,
-                          fl.h_theta, fl.h_phi, fl.dhdt, s.aE, s.aW, s.aN, s.aS, s.f0, s.film_floor_m)
+                          fl.h_theta, fl.h_phi, fl.dhdt, s.aE, s.aW, s.aN, s.aS, s.f0, s.film_floor_m, s.p, s.mods)
         Rc = s.geometry.Rc_m
         for l in range(g.levels):
             o, ni, nj = int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l])

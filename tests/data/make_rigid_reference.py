@@ -29,11 +29,12 @@ FIELDS = ("pressure_Pa", "force_N", "friction_N", "friction_torque_Nm", "hmin_m"
           "hmin_phi_rad", "pmax_Pa", "pmax_theta_rad", "pmax_phi_rad", "cavitated_fraction", "cycles",
           "residual", "work_units", "contact_force_N", "contact_friction_N", "contact_fraction")
 _INERTIAL = ("grid.n_theta=32", "grid.n_phi=32", "dynamics.mode='inertial'", "film.squeeze=false",
-             "initial.mode='given'", "initial.frame='grid'", "initial.e_um=[-5,5,0]")
+             "initial.mode='given'", "initial.frame='grid'", "initial.e_um=[-5,5,0]", "bearing.material='rigid'")
 # (overrides, t_end_s); the goenka-booker inertial run ruptures after ~20 steps (the paper's
 # wedge film alone), which is part of what it checks
+# the paper's rigid surfaces (bearing.material = "rigid"; the default is "mom")
 RUNS = {
-    "massless": (("grid.n_theta=32", "grid.n_phi=32"), 0.01),
+    "massless": (("grid.n_theta=32", "grid.n_phi=32", "bearing.material='rigid'"), 0.01),
     "inertial": (_INERTIAL, 0.002),
     "inertial_modified": (_INERTIAL + ("film.velocity_model='modified'",), 0.002),
 }
