@@ -13,6 +13,8 @@ Prints one table, every row measured in this run on this machine:
   per stage, the standard step rule, no reuse), then each lever in turn up to the default,
   and the default at a tenfold tighter integrator tolerance (what the integrator's own
   error is);
+  (these lever rows run the paper's rigid surfaces, bearing.material = "rigid": the levers
+  are those of the Cash-Karp film solves)
 * the inertial mode near equilibrium (2 ms at heel strike from the steady equilibrium),
   where the force reuse pays: reuse off and on;
 
@@ -20,9 +22,13 @@ with wall time per simulated ms, steps, stages, film solves and V-cycles per sim
 second, and the largest deviation of hmin, pmax, friction and e from the naive reference
 of the same window; then peak memory, profile summaries of the default massless and
 inertial heel-strike windows, and (with --full-cycle) one whole walking cycle per velocity
-model in the default massless mode.
+model in the default massless mode; with --elastic the main job's rows: `--cycles` walking
+cycles per velocity model on rigid surfaces and on the default CoCrMo-on-CoCrMo ones
+(transient EHL, hipmj.dynamics.massless_ehl) in the same run, their wall-time ratio, film
+solves and conjugate-gradient iterations per cycle, and a profile of the elastic cycle.
 
     python scripts/bench_gait.py [--grid 64] [--full-cycle] [--span 0.02] [--out FILE.md]
+    python scripts/bench_gait.py --elastic [--cycles 1] [--out FILE.md]
 """
 from __future__ import annotations
 
@@ -76,9 +82,11 @@ def profile_table(prof, top=10):
     for (fn, line, name), v in sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:top]:
         lines.append(f"| {name} ({fn.split('/')[-1]}:{line}) | {100 * v[2] / total:.1f} % |")
     # everything outside the film solves: integrator, dynamics, MuJoCo, gait, Python glue
-    in_film = sum(v[3] for (fn, line, name), v in st.stats.items() if fn.endswith("film.py") and name == "solve")
+    in_film = sum(v[3] for (fn, line, name), v in st.stats.items()
+                  if (fn.endswith("film.py") or fn.endswith("transient.py")) and name == "solve")
     in_kernels = sum(v[2] for (fn, line, name), v in st.stats.items() if fn.endswith("kernels.py"))
-    lines.append(f"| *inside FilmSolver.solve (cumulative)* | {100 * in_film / total:.1f} % |")
+    lines.append(f"| *inside the film solves (FilmSolver.solve, TransientFilmStep.solve; cumulative)* | "
+                 f"{100 * in_film / total:.1f} % |")
     lines.append(f"| *of which numba kernels* | {100 * in_kernels / total:.1f} % |")
     lines.append(f"| *outside the film solves (integrator, MuJoCo, dynamics, gait)* | {100 * (1 - in_film / total):.1f} % |")
     return "\n".join(lines)
@@ -114,6 +122,52 @@ def deviations(rec, ref):
     return dev
 
 
+def main_job_rows(base, cycles, out_path):
+    """The main job (massless, bundled gait) on rigid and on elastic (mom) surfaces, per
+    velocity model, `cycles` cycles each, measured in this run: wall, steps, film solves and
+    CG iterations per cycle, the elastic / rigid wall ratio; a profile of one elastic run."""
+    simulate(load_config(overrides=tuple(base) + ("bearing.material='rigid'",)), t_end_s=1e-3)   # numba caches
+    simulate(load_config(overrides=tuple(base)), t_end_s=1e-3)
+    rows, prof_text = [], ""
+    for model in ("goenka-booker", "modified"):
+        for bearing in ("rigid", "mom"):
+            cfg = load_config(overrides=tuple(base) + (f"bearing.material='{bearing}'", f"film.velocity_model='{model}'"))
+            T = cycles * Loading(cfg).period_s
+            prof = cProfile.Profile() if (bearing == "mom" and model == "goenka-booker") else None
+            t = time.perf_counter()
+            if prof:
+                prof.enable()
+            out = simulate(cfg, t_end_s=T)
+            if prof:
+                prof.disable()
+                prof_text = profile_table(prof)
+            wall = time.perf_counter() - t
+            r = out.records
+            rows.append(dict(model=model, bearing=bearing, wall=wall, steps=out.steps / cycles,
+                             solves=out.film_solves / cycles, cg=out.extra.get("cg_iterations", 0) / cycles,
+                             status=out.status, hmin=float(r["hmin_m"].min()), pmax=float(r["pmax_Pa"].max())))
+            print(rows[-1], flush=True)
+    cfg0 = load_config(overrides=tuple(base))
+    md = [f"# hipmj bench_gait --elastic: grid {cfg0.grid.n_theta} x {cfg0.grid.n_phi}, {cycles} cycle(s) per run, "
+          f"{time.strftime('%Y-%m-%d %H:%M')}", "",
+          "| velocity model | bearing | wall s | wall / rigid | steps per cycle | film solves per cycle | "
+          "CG iterations per cycle | min hmin (um) | max pmax (MPa) | status |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        rigid = next(x for x in rows if x["model"] == r["model"] and x["bearing"] == "rigid")
+        md.append(f"| {r['model']} | {r['bearing']} | {r['wall']:.1f} | {r['wall'] / rigid['wall']:.2f} | "
+                  f"{r['steps']:.0f} | {r['solves']:.0f} | {r['cg']:.0f} | {r['hmin'] * 1e6:.4g} | "
+                  f"{r['pmax'] / 1e6:.4g} | {r['status']} |")
+    md += ["", "Film solves: Cash-Karp stage solves (rigid: multigrid V-cycles) or backward-Euler "
+           "complementarity solves (mom: PCG, hipmj.reynolds.transient).", "",
+           "Profile of the elastic goenka-booker run (own time per function, top 10):", "", prof_text]
+    text = "\n".join(md)
+    print("\n" + text)
+    if out_path:
+        with open(out_path, "w") as fh:
+            fh.write(text + "\n")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--grid", type=int, default=None, help="grid intervals (default: the config default)")
@@ -123,10 +177,16 @@ def main(argv=None):
     ap.add_argument("--only", choices=("massless", "paper", "near"), action="append", default=None,
                     help="run only these sections (repeatable)")
     ap.add_argument("--out", default=None, help="also write the tables as Markdown")
+    ap.add_argument("--elastic", action="store_true",
+                    help="only the main job's rows: rigid against elastic (mom) surfaces, --cycles cycles per model")
+    ap.add_argument("--cycles", type=int, default=1, help="walking cycles per model of the --elastic rows")
     args = ap.parse_args(argv)
     base = []
     if args.grid:
         base = [f"grid.n_theta={args.grid}", f"grid.n_phi={args.grid}"]
+    if args.elastic:
+        return main_job_rows(base, args.cycles, args.out)
+    base = base + ["bearing.material='rigid'"]
     cfg0 = load_config(overrides=tuple(base))
     n = cfg0.grid.n_theta
     _count_cycles()

@@ -232,7 +232,7 @@ class TransientFilmStep:
     """
 
     def __init__(self, solver, nu1: int = 1, nu2: int = 1, coarse_sweeps: int = 8,
-                 cg_tol: float = 1e-9, max_cg: int = 400, max_active_set: int = 40):
+                 cg_tol: float = 1e-7, max_cg: int = 400, max_active_set: int = 40):
         self.s = solver
         self.op = solver.deformation
         g = solver.grid
