@@ -163,11 +163,11 @@ def markdown(res: dict, run_dir: str = "") -> str:
 def main(argv=None) -> int:
     from hipmj.config import load_config
     from hipmj.errors import ConfigError, HipmjError
-    from hipmj.output.series import read_series
+    from hipmj.output.series import json_text, read_series
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", metavar="RUN_DIR", help="a finished run folder (series.csv, config.toml)")
     ap.add_argument("--points", type=int, default=12, help="instants along the last cycle (default 12)")
-    ap.add_argument("--out", help="write the markdown table here too (a .json next to it holds the numbers)")
+    ap.add_argument("--out", help="write the markdown table here too (and the numbers, strict JSON, NaN as null, to FILE with .json)")
     a = ap.parse_args(argv)
     run = Path(a.run_dir)
     try:
@@ -194,7 +194,7 @@ def main(argv=None) -> int:
     if a.out:
         Path(a.out).write_text(text + "\n", encoding="utf-8")
         if Path(a.out).suffix != ".json":
-            Path(a.out).with_suffix(".json").write_text(json.dumps(res, indent=2, default=float) + "\n", encoding="utf-8")
+            Path(a.out).with_suffix(".json").write_text(json_text(res) + "\n", encoding="utf-8")
     return 0
 
 
