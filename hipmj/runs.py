@@ -543,9 +543,18 @@ def run_summary(cfg: RunConfig, outcome, series: dict, t0: float, period: float,
 RESOLVED_CELLS = 2.0
 
 
+#: cells across the diameter of the Hertz contact of the run's largest load: the elastic main
+#: job at 64 x 64 (12.4 cells at 1990 N) is within 1.3 % of 128 x 128 (docs/validation_ehl.md, "The main job on a finer grid")
+RESOLVED_CONTACT_CELLS = 12.0
+
+
 def film_resolution(series: dict, cfg: RunConfig) -> dict:
-    """How well the grid resolves the thinnest film of a run: the half-width of the
-    low-film zone, gamma* = sqrt(2 hmin / |e|) (h doubles there), in grid cells."""
+    """How well the grid resolves the thinnest film of a run. Rigid surfaces: the half-width
+    of the low-film zone, gamma* = sqrt(2 hmin / |e|) (h doubles there), in grid cells.
+    Elastic surfaces: the contact zone is the flat deformed region; its diameter 2a (the
+    Hertz radius at the run's largest load) in grid cells of arc (Rc dtheta)."""
+    if cfg.bearing.deformation_model != "none":
+        return _contact_resolution(series, cfg)
     h = np.asarray(series["hmin_um"]) * 1e-6
     e = np.linalg.norm(np.stack([series[f"e_{k}_um"] for k in "xyz"], axis=1), axis=1) * 1e-6
     k = int(np.argmin(h))
@@ -560,6 +569,27 @@ def film_resolution(series: dict, cfg: RunConfig) -> dict:
                  f"{cells:.2f} cells of this {cfg.grid.n_theta}-interval grid (the mesh study needs "
                  f">= {RESOLVED_CELLS:g}): values there are not grid-converged; about "
                  f"--set grid.n_theta={need} --set grid.n_phi={need} would resolve it"))
+
+
+def _contact_resolution(series: dict, cfg: RunConfig) -> dict:
+    from .elastic.formulas import equivalent_radius, hertz_contact
+    W = np.linalg.norm(np.stack([series[f"load_{k}_N"] for k in "xyz"], axis=1), axis=1)
+    k = int(np.argmax(W))
+    geo = cfg.geometry
+    a = hertz_contact(float(W[k]), equivalent_radius(geo.Rc_m - geo.c_m, geo.Rc_m),
+                      cfg.bearing.reduced_modulus_Pa).a_m
+    cells = 2.0 * a / (geo.Rc_m * np.pi / cfg.grid.n_theta)
+    ok = cells >= RESOLVED_CONTACT_CELLS
+    need = int(2 ** np.ceil(np.log2(cfg.grid.n_theta * RESOLVED_CONTACT_CELLS / max(cells, 1e-9))))
+    h = np.asarray(series["hmin_um"])
+    j = int(np.argmin(h))
+    return dict(thinnest_hmin_um=float(h[j]), at_time_s=float(series["time_s"][j]),
+                contact_radius_mm=float(a * 1e3), at_load_N=float(W[k]), cells_across_contact=float(cells),
+                resolved=bool(ok),
+                note=(f"the Hertz contact of the largest load ({W[k]:.4g} N, a = {a * 1e3:.3g} mm) spans "
+                      f"{cells:.1f} cells" + (f" (>= {RESOLVED_CONTACT_CELLS:g}: as the mesh check of the main job)"
+                                              if ok else f", fewer than {RESOLVED_CONTACT_CELLS:g}: about --set "
+                                              f"grid.n_theta={need} --set grid.n_phi={need} would resolve it")))
 
 
 def _worker(args):

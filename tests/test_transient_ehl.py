@@ -143,3 +143,25 @@ def test_rigid_limit_equals_the_rigid_squeeze_film_solve():
     assert np.abs(p - P).max() < 1e-6 * P.max()
     np.testing.assert_allclose(T.pressure_force(p), ref.force_N, rtol=1e-6)
     assert np.array_equal(p > 0.0, P > 0.0)      # the same cavitated set
+
+
+@pytest.mark.parametrize("n,resolved", [(64, True), (32, False)])
+def test_elastic_run_summary_counts_cells_across_the_hertz_contact(n, resolved):
+    """The run summary's resolution check on elastic surfaces: the diameter of the Hertz
+    contact of the run's largest load (a = (3 W R / 4 E*)^(1/3), R = R1 Rc / (Rc - R1)) in
+    cells of arc Rc pi / n; 2 kN on mom: a = 4.26 mm, 12.4 cells at 64 x 64."""
+    from hipmj.runs import RESOLVED_CONTACT_CELLS, film_resolution
+    cfg = load_config(overrides=(f"grid.n_theta={n}", f"grid.n_phi={n}"))
+    W = np.array([500.0, 2000.0, 1200.0])
+    series = {"time_s": np.array([0.0, 0.1, 0.2]), "hmin_um": np.array([0.5, 0.3, 0.4]),
+              "load_x_N": W * 0.6, "load_y_N": W * 0.8, "load_z_N": W * 0.0}
+    r = film_resolution(series, cfg)
+    R1, Rc = cfg.geometry.Rc_m - cfg.geometry.c_m, cfg.geometry.Rc_m
+    a = (3 * 2000.0 * (R1 * Rc / (Rc - R1)) / (4 * 230e9 / (2 * (1 - 0.3 ** 2)))) ** (1 / 3)
+    assert a == pytest.approx(4.26e-3, rel=2e-3)
+    assert r["contact_radius_mm"] == pytest.approx(a * 1e3, rel=1e-9)
+    assert r["cells_across_contact"] == pytest.approx(2 * a / (Rc * math.pi / n), rel=1e-9)
+    assert r["resolved"] is resolved and (r["cells_across_contact"] >= RESOLVED_CONTACT_CELLS) is resolved
+    assert r["thinnest_hmin_um"] == 0.3 and r["at_load_N"] == 2000.0
+    if not resolved:
+        assert "grid.n_theta=64" in r["note"]
