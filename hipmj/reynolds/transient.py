@@ -231,7 +231,7 @@ class TransientFilmStep:
     the caller (hipmj.dynamics.massless) with `force_jacobian` and `pressure_force`.
     """
 
-    def __init__(self, solver, nu1: int = 1, nu2: int = 1, coarse_sweeps: int = 8,
+    def __init__(self, solver, nu1: int = 1, nu2: int = 1, coarse_sweeps: int = 2,
                  cg_tol: float = 1e-7, max_cg: int = 400, max_active_set: int = 40):
         self.s = solver
         self.op = solver.deformation
