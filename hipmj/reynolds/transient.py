@@ -173,18 +173,12 @@ def vcycle_precondition(L, ni, nj, noff, aE, aW, aN, aS, creact, rin, z, b, r, f
 
 
 @njit(cache=True)
-def combine_operator(n_i, n_j, aE, aW, aN, aS, S_over_dt, w, x, y, fixed):
+def combine_operator(n_i, n_j, aE, aW, aN, aS, zero, S_over_dt, w, x, y, fixed):
     """y = A x + S_over_dt * w (w = K x) at the free interior nodes of the finest level,
-    0 at the rim and the fixed nodes."""
-    for i in range(n_i):
-        for j in range(n_j):
-            idx = i * n_j + j
-            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1 or fixed[idx]:
-                y[idx] = 0.0
-                continue
-            y[idx] = ((aE[idx] + aW[idx] + aN[idx] + aS[idx]) * x[idx]
-                      - aE[idx] * x[idx + n_j] - aW[idx] * x[idx - n_j]
-                      - aN[idx] * x[idx + 1] - aS[idx] * x[idx - 1] + S_over_dt[idx] * w[idx])
+    0 at the rim and the fixed nodes (`zero`: a zero reaction term for apply_operator)."""
+    apply_operator(0, n_i, n_j, aE, aW, aN, aS, zero, x, y)
+    for k in range(n_i * n_j):
+        y[k] = 0.0 if fixed[k] else y[k] + S_over_dt[k] * w[k]
 
 
 @njit(cache=True)
@@ -251,6 +245,7 @@ class TransientFilmStep:
         self._fixed_work = np.zeros(n0, np.bool_)
         self._rv, self._zv, self._zold, self._pv, self._q, self._w = (np.zeros(n0) for _ in range(6))
         self._res = np.zeros(n0)
+        self._zero = np.zeros(n0)
         Rc = solver.geometry.Rc_m
         st, ct = g.sin_theta[:ni], g.cos_theta[:ni]
         sp, cph = g.sin_phi[:nj], g.cos_phi[:nj]
@@ -317,8 +312,8 @@ class TransientFilmStep:
 
     def matvec(self, x, y, fixed):
         self.op.apply(0, x, self._w)
-        combine_operator(self.ni, self.nj, self.s.aE, self.s.aW, self.s.aN, self.s.aS, self.S_over_dt, self._w,
-                         x, y, fixed)
+        combine_operator(self.ni, self.nj, self.s.aE, self.s.aW, self.s.aN, self.s.aS, self._zero, self.S_over_dt,
+                         self._w, x, y, fixed)
 
     def precondition(self, r, z):
         g = self.g
