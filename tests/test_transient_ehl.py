@@ -165,3 +165,20 @@ def test_elastic_run_summary_counts_cells_across_the_hertz_contact(n, resolved):
     assert r["thinnest_hmin_um"] == 0.3 and r["at_load_N"] == 2000.0
     if not resolved:
         assert "grid.n_theta=64" in r["note"]
+
+
+def test_step_solution_does_not_depend_on_the_warm_start(steady):
+    """The step's complementarity problem has one solution (M symmetric positive definite):
+    with the head moved 20 nm into the cup, the pressure from the accepted field
+    and from p = 0 agree to the CG tolerance (1e-5 of pmax), the cavitated set too."""
+    cfg, solver, eq = steady
+    p_eq = solver.pressure.ravel().copy()
+    T = TransientFilmStep(solver)
+    T.prepare(eq.e_m, np.zeros(3), OMEGA, p_eq, 1e-3)
+    e = eq.e_m + 20e-9 * A
+    warm, cold = p_eq.copy(), np.zeros(T.n0)
+    T.solve(e, warm)
+    T.solve(e, cold)
+    assert np.abs(warm - cold).max() < 1e-5 * warm.max()
+    assert np.array_equal(warm > 0.0, cold > 0.0)
+    assert np.abs(warm - p_eq).max() > 1e-3 * p_eq.max()    # the step did change the field (100x the tolerance)
