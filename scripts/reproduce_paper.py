@@ -37,11 +37,14 @@ def main(argv=None) -> int:
         from hipmj.config import load_config
         from hipmj.runs import compare
         dirs = []
+        # the paper's rigid surfaces in both (the default bearing is mom since the transient
+        # EHL film; its validation is docs/validation_ehl.md)
         for preset, name in (("default", "compare-massless-squeeze"), ("paper", "compare-paper")):
             d = ROOT / "results" / name
-            print(f"reproduce_paper: hipmj compare --preset {preset} -> {d}", file=sys.stderr, flush=True)
-            compare(load_config(preset=preset), d, force=True, progress=False,
-                    t_end_s=a.paper_until if preset == "paper" else None)
+            print(f"reproduce_paper: hipmj compare --preset {preset} --set bearing.material=rigid -> {d}",
+                  file=sys.stderr, flush=True)
+            compare(load_config(preset=preset, overrides=('bearing.material="rigid"',)), d, force=True,
+                    progress=False, t_end_s=a.paper_until if preset == "paper" else None)
             dirs.append(str(d))
     for d in dirs or []:
         if not (Path(d) / "comparison.json").exists():
