@@ -182,3 +182,37 @@ def test_step_solution_does_not_depend_on_the_warm_start(steady):
     assert np.abs(warm - cold).max() < 1e-5 * warm.max()
     assert np.array_equal(warm > 0.0, cold > 0.0)
     assert np.abs(warm - p_eq).max() > 1e-3 * p_eq.max()    # the step did change the field (100x the tolerance)
+
+
+class _Decay:
+    """y' = -k y, whose backward-Euler step is y / (1 + k h) exactly."""
+    last_failure = None
+
+    def __init__(self, k):
+        self.k, self.pending, self.commits = k, None, 0
+
+    def implicit_step(self, t, y, h):
+        self.pending = y / (1.0 + self.k * h)
+        return self.pending
+
+    def commit(self):
+        self.commits += 1
+
+
+def test_adaptive_backward_euler_error_and_steps_scale_as_its_order():
+    """AdaptiveBackwardEuler on y' = -y, y(0) = 1 to t = 2. With the local error kept at atol
+    (h^2 |y''| / 2 = atol), the steps grow as atol^-1/2 and the global error, the sum of the
+    local ones, as atol^1/2: 100 times tighter gives about 10 times both (6-14 asserted), and
+    the error stays below T sqrt(2 atol max|y''|) (= 2.8e-3 at atol 1e-6)."""
+    from hipmj.integrate import AdaptiveBackwardEuler, StepControl
+    err, n = {}, {}
+    for atol in (1e-6, 1e-8):
+        mode = _Decay(1.0)
+        integ = AdaptiveBackwardEuler(mode, 1, StepControl(atol=atol, rtol=0.0, h_initial=1e-6, h_max=1.0))
+        steps = list(integ.advance(0.0, np.array([1.0]), 2.0))
+        assert steps[-1].t == 2.0 and mode.commits == len(steps)
+        err[atol] = abs(steps[-1].y[0] - math.exp(-2.0))
+        n[atol] = len(steps)
+        assert err[atol] < 2.0 * math.sqrt(2.0 * atol), (atol, err[atol])
+    assert 6 < err[1e-6] / err[1e-8] < 14, err
+    assert 6 < n[1e-8] / n[1e-6] < 14, n
