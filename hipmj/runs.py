@@ -544,8 +544,13 @@ RESOLVED_CELLS = 2.0
 
 
 #: cells across the diameter of the Hertz contact of the run's largest load: the elastic main
-#: job at 64 x 64 (12.4 cells at 1990 N) is within 1.3 % of 128 x 128 (docs/validation_ehl.md, "The main job on a finer grid")
+#: job at 64 x 64 (12.4 cells at 1990 N) has its stance hmin, pmax and friction within 2 % of
+#: 128 x 128 (docs/validation_ehl.md, "The main job on a finer grid")
 RESOLVED_CONTACT_CELLS = 12.0
+#: cells across the thinnest-film zone (half-width sqrt(2 hmin / |e|)) on elastic surfaces: at
+#: 2.2 cells (the main job's swing minimum at 64 x 64) hmin is 15 % off the 128 x 128 run's
+#: (4.8 cells there, itself not checked against a finer grid)
+RESOLVED_THIN_FILM_CELLS_ELASTIC = 4.8
 
 
 def film_resolution(series: dict, cfg: RunConfig) -> dict:
@@ -578,18 +583,27 @@ def _contact_resolution(series: dict, cfg: RunConfig) -> dict:
     geo = cfg.geometry
     a = hertz_contact(float(W[k]), equivalent_radius(geo.Rc_m - geo.c_m, geo.Rc_m),
                       cfg.bearing.reduced_modulus_Pa).a_m
-    cells = 2.0 * a / (geo.Rc_m * np.pi / cfg.grid.n_theta)
-    ok = cells >= RESOLVED_CONTACT_CELLS
-    need = int(2 ** np.ceil(np.log2(cfg.grid.n_theta * RESOLVED_CONTACT_CELLS / max(cells, 1e-9))))
-    h = np.asarray(series["hmin_um"])
+    dx = geo.Rc_m * np.pi / cfg.grid.n_theta
+    cells = 2.0 * a / dx
+    h = np.asarray(series["hmin_um"]) * 1e-6
+    e = np.linalg.norm(np.stack([series[f"e_{c}_um"] for c in "xyz"], axis=1), axis=1) * 1e-6
     j = int(np.argmin(h))
-    return dict(thinnest_hmin_um=float(h[j]), at_time_s=float(series["time_s"][j]),
+    thin = float(np.sqrt(2.0 * max(h[j], 0.0) / max(e[j], 1e-30))) / (np.pi / cfg.grid.n_theta)
+    ok_contact = cells >= RESOLVED_CONTACT_CELLS
+    ok_thin = thin >= RESOLVED_THIN_FILM_CELLS_ELASTIC
+    worst = min(cells / RESOLVED_CONTACT_CELLS, thin / RESOLVED_THIN_FILM_CELLS_ELASTIC)
+    need = int(2 ** np.ceil(np.log2(cfg.grid.n_theta / max(worst, 1e-9))))
+    notes = [f"the Hertz contact of the largest load ({W[k]:.4g} N, a = {a * 1e3:.3g} mm) spans {cells:.1f} cells"
+             + ("" if ok_contact else f" (fewer than {RESOLVED_CONTACT_CELLS:g}: stance hmin, pmax, friction not resolved)"),
+             f"the thinnest film ({h[j] * 1e6:.4g} um at t = {format_time_s(series['time_s'][j])}) spans "
+             f"{thin:.2f} cells" + ("" if ok_thin else f" (fewer than {RESOLVED_THIN_FILM_CELLS_ELASTIC:g}: "
+                                                        "the run's minimum hmin is not grid-converged)")]
+    if not (ok_contact and ok_thin):
+        notes.append(f"about --set grid.n_theta={need} --set grid.n_phi={need} would resolve it")
+    return dict(thinnest_hmin_um=float(h[j] * 1e6), at_time_s=float(series["time_s"][j]),
                 contact_radius_mm=float(a * 1e3), at_load_N=float(W[k]), cells_across_contact=float(cells),
-                resolved=bool(ok),
-                note=(f"the Hertz contact of the largest load ({W[k]:.4g} N, a = {a * 1e3:.3g} mm) spans "
-                      f"{cells:.1f} cells" + (f" (>= {RESOLVED_CONTACT_CELLS:g}: as the mesh check of the main job)"
-                                              if ok else f", fewer than {RESOLVED_CONTACT_CELLS:g}: about --set "
-                                              f"grid.n_theta={need} --set grid.n_phi={need} would resolve it")))
+                contact_resolved=bool(ok_contact), cells_across_thinnest_film=float(thin),
+                resolved=bool(ok_contact and ok_thin), note="; ".join(notes))
 
 
 def _worker(args):
