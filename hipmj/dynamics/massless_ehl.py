@@ -37,6 +37,8 @@ MAX_NEWTON = 12
 #: (otherwise dF/de is Broyden-updated from the step)
 SLOW_NEWTON = 0.5
 DEBUG = False
+#: relative PCG tolerance of the first solve of a step (at the predicted head position)
+PREDICTOR_TOL = 1e-5
 
 
 class MasslessElasticDynamics(MasslessDynamics):
@@ -132,7 +134,9 @@ class MasslessElasticDynamics(MasslessDynamics):
         res_prev = math.inf
         R_prev = de = None
         for k in range(MAX_NEWTON):
-            T.solve(e, p)
+            # inexact Newton: the predictor's solve only starts the iteration (its residual is
+            # ~1e-3 of the load), so it is solved to PREDICTOR_TOL; the others to cg_tol
+            T.solve(e, p, PREDICTOR_TOL if k == 0 else None)
             self.film_solves += 1
             R = T.pressure_force(p) + fric + f_ext
             rn = float(np.linalg.norm(R))

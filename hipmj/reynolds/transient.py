@@ -360,15 +360,17 @@ class TransientFilmStep:
         raise StepSolveError(f"conjugate gradients did not reach the residual {target:.3e} in {self.max_cg} "
                              f"iterations (residual {math.sqrt(dot_masked(n0, r, r, fixed)):.3e})")
 
-    def solve(self, e, p):
+    def solve(self, e, p, tol: float | None = None):
         """The complementarity problem at head position e (m): p (Pa, finest nodes, warm
-        start in, solution out, 0 at the rim and where cavitated). Returns the CG iterations."""
+        start in, solution out, 0 at the rim and where cavitated), to the relative residual
+        `tol` (default cg_tol). Returns the CG iterations."""
+        tol = self.cg_tol if tol is None else tol
         b = self.rhs(e, self._res)
         fixed = self.fixed
         np.logical_and(p <= 0.0, self.interior, out=fixed)
         its = 0
         for k in range(self.max_active_set):
-            its += self.cg(b, p, fixed, self.cg_tol * self.f_scale)
+            its += self.cg(b, p, fixed, tol * self.f_scale)
             self.matvec(p, self._q, self._fixed_work)       # the full residual at all interior nodes
             r = self._q
             np.subtract(b, r, out=r)
