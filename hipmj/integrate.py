@@ -362,10 +362,15 @@ class AdaptiveCashKarp:
             yield s
 
 
-# ---------------------------------------------------------------- backward Euler
+# ---------------------------------------------------------------- implicit BDF (1 and 2)
 class AdaptiveBackwardEuler:
-    """Adaptive backward Euler for a mode whose step is implicit (the massless mode on
-    elastic surfaces, hipmj.dynamics.massless_ehl: the film's stiff deformation rate).
+    """Adaptive step control for a mode whose step is implicit, backward Euler or BDF2 (the
+    massless mode on elastic surfaces, hipmj.dynamics.massless_ehl: the film's stiff
+    deformation rate). A mode whose attribute `order` is 2 after implicit_step made a BDF2
+    step: its local error is (2/11) (y_new - y_p), y_p the quadratic (Lagrange) predictor
+    through the last three accepted states (the BDF2 error constant 2/9 against the
+    predictor's 1 at equal steps), and h_new = h clip(safety err^-1/3, ...); the rest of this
+    docstring is the first-order case.
 
     The mode provides implicit_step(t, y, h) -> y_new (the tentative state at t + h; raises
     SolverError when the step's solves fail, which rejects it and retries with h / 4) and
@@ -377,7 +382,7 @@ class AdaptiveBackwardEuler:
     estimate: a massless head on elastic surfaces moves at once to where the deformation of
     the start's film carries the load (a state given away from that balance jumps there). err = max |LTE| / (atol + rtol max(|y|, |y_new|));
     accepted iff err <= 1; h_new = h clip(safety err^-1/2, shrink_min, grow_max) (first
-    order: the error grows with h^2). Same interface as AdaptiveCashKarp (step, advance,
+    order: the local error grows with h^2). Same interface as AdaptiveCashKarp (step, advance,
     checkpoint_state, restore_state, n_rejected)."""
 
     def __init__(self, mode, n: int, control: StepControl | None = None,
@@ -393,22 +398,42 @@ class AdaptiveBackwardEuler:
         self.n_rhs = 0
         self._y_prev = np.zeros(self.n)
         self._h_prev = 0.0           # 0: no previous accepted step (first step)
+        self._y_prev2 = np.zeros(self.n)
+        self._h_prev2 = 0.0          # the step before that (0: none)
 
     def checkpoint_state(self) -> dict:
         return dict(h=self.h, n_accepted=self.n_accepted, n_rejected=self.n_rejected, n_rhs=self.n_rhs,
-                    y_prev=self._y_prev.copy(), h_prev=self._h_prev)
+                    y_prev=self._y_prev.copy(), h_prev=self._h_prev, y_prev2=self._y_prev2.copy(),
+                    h_prev2=self._h_prev2)
 
     def restore_state(self, d) -> None:
         self.h = float(d["h"])
         self.n_accepted, self.n_rejected, self.n_rhs = (int(d[k]) for k in ("n_accepted", "n_rejected", "n_rhs"))
         self._y_prev[:] = d["y_prev"]
         self._h_prev = float(d["h_prev"])
+        self._y_prev2[:] = d["y_prev2"]
+        self._h_prev2 = float(d["h_prev2"])
+
+    def _order(self) -> int:
+        """The order of the mode's last tentative step (BDF2: 2, backward Euler: 1) where the
+        history allows its error estimate."""
+        return 2 if getattr(self.mode, "order", 1) == 2 and self._h_prev2 > 0.0 else 1
 
     def _error(self, y, y_new, h) -> float:
         c = self.control
         if self.n_accepted == 0:
             return 0.0      # the consistent initialisation (see the class docstring)
-        if self._h_prev > 0.0:
+        if self._order() == 2:
+            # quadratic predictor through the last three accepted states (Lagrange at t + h,
+            # times relative to t: 0, -h1, -h1 - h2); LTE = (2/11) (y_new - y_p): the BDF2
+            # error constant 2/9 against the predictor's 1 (equal steps)
+            h1, h2 = self._h_prev, self._h_prev2
+            x0, x1, x2 = 0.0, -h1, -h1 - h2
+            l0 = (h - x1) * (h - x2) / ((x0 - x1) * (x0 - x2))
+            l1 = (h - x0) * (h - x2) / ((x1 - x0) * (x1 - x2))
+            l2 = (h - x0) * (h - x1) / ((x2 - x0) * (x2 - x1))
+            lte = (2.0 / 11.0) * (y_new - (l0 * y + l1 * self._y_prev + l2 * self._y_prev2))
+        elif self._h_prev > 0.0:
             lte = (h / (h + self._h_prev)) * (y_new - (y + (h / self._h_prev) * (y - self._y_prev)))
         else:
             lte = 0.5 * (y_new - y)
@@ -431,7 +456,8 @@ class AdaptiveBackwardEuler:
             try:
                 y_new = self.mode.implicit_step(t, y, h_try)
                 err = self._error(y, y_new, h_try)
-                fac = min(max(c.safety * err ** -0.5, c.shrink_min), c.grow_max) if err > 0.0 else c.grow_max
+                expo = -1.0 / (self._order() + 1.0)
+                fac = min(max(c.safety * err ** expo, c.shrink_min), c.grow_max) if err > 0.0 else c.grow_max
             except SolverError as ex:
                 self.mode.last_failure = ex
                 err, fac = float("inf"), 0.25
@@ -450,6 +476,8 @@ class AdaptiveBackwardEuler:
         if n_rej and fac > 1.0:
             fac = 1.0
         self.h = min(max(h if last and h_try < h else h_try * fac, c.h_min), c.h_max)
+        self._y_prev2[:] = self._y_prev
+        self._h_prev2 = self._h_prev
         self._y_prev[:] = y
         self._h_prev = h_try if self.n_accepted > 1 else 0.0   # no predictor through the initialisation
         return AcceptedStep(t_end if last else t + h_try, y_new.copy(), h_try, err, n_rej)

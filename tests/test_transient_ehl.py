@@ -72,31 +72,45 @@ def _run(extra, t_end, loading):
     return out
 
 
-@pytest.fixture(scope="module")
-def load_step_runs(steady):
+def _load_step(eq, bdf2):
     """From the steady balance at 1.5 kN the load jumps to 2 kN; fixed steps of 4, 2, 1 and
-    0.5 ms (atol huge: the controller keeps h = h_max)."""
-    cfg, solver, eq = steady
+    0.5 ms (atol huge: the controller keeps h = h_max); BDF2 in the film or backward Euler."""
+    import hipmj.dynamics.massless_ehl as me
     e_um = ",".join(f"{x * 1e6:.15g}" for x in eq.e_m)
     runs = {}
-    for h in (4e-3, 2e-3, 1e-3, 5e-4):
-        extra = ("initial.mode='given'", "initial.frame='grid'", f"initial.e_um=[{e_um}]",
-                 f"integrator.h_initial_s={h}", f"integrator.h_max_s={h}", "integrator.atol_position_m=1.0")
-        runs[h] = _run(extra, 0.04, ConstantLoading(W0 * 2000.0 / 1500.0, OMEGA))
+    keep = me.BDF2
+    me.BDF2 = bdf2
+    try:
+        for h in (4e-3, 2e-3, 1e-3, 5e-4):
+            extra = ("initial.mode='given'", "initial.frame='grid'", f"initial.e_um=[{e_um}]",
+                     f"integrator.h_initial_s={h}", f"integrator.h_max_s={h}", "integrator.atol_position_m=1.0")
+            runs[h] = _run(extra, 0.04, ConstantLoading(W0 * 2000.0 / 1500.0, OMEGA))
+    finally:
+        me.BDF2 = keep
     return runs
 
 
-def test_load_step_converges_first_order_in_the_step(load_step_runs):
-    """Backward Euler: the change of e at t = 40 ms between successive step halvings halves
-    too (observed order log2(|e_4 - e_2| / |e_2 - e_1|) and the next one within 0.8-1.25)."""
-    e = {h: load_step_runs[h].e_final_m for h in load_step_runs}
+@pytest.fixture(scope="module")
+def load_step_runs(steady):
+    """The load step with the default method (BDF2 from the third step)."""
+    return _load_step(steady[2], True)
+
+
+@pytest.mark.parametrize("bdf2,lo,hi", [(False, 0.8, 1.25), (True, 1.6, 3.0)])
+def test_load_step_converges_at_the_order_of_the_method(steady, load_step_runs, bdf2, lo, hi):
+    """The change of e at t = 40 ms between successive step halvings: backward Euler halves
+    it (observed orders log2(|e_4 - e_2| / |e_2 - e_1|) and the next one in 0.8-1.25), BDF2
+    quarters it (order > 1.6; measured 1.8 and 2.7: the last difference nears the solver
+    tolerances)."""
+    runs = load_step_runs if bdf2 else _load_step(steady[2], False)
+    e = {h: runs[h].e_final_m for h in runs}
     d1 = float(np.linalg.norm(e[4e-3] - e[2e-3]))
     d2 = float(np.linalg.norm(e[2e-3] - e[1e-3]))
     d3 = float(np.linalg.norm(e[1e-3] - e[5e-4]))
     o1, o2 = math.log2(d1 / d2), math.log2(d2 / d3)
-    assert 0.8 < o1 < 1.25 and 0.8 < o2 < 1.25, (d1, d2, d3, o1, o2)
+    assert lo < o1 < hi and lo < o2 < hi, (d1, d2, d3, o1, o2)
     # the head has moved by far more than the step error (the elastic approach under +500 N)
-    assert float(np.linalg.norm(e[5e-4] - load_step_runs[5e-4].records["e_m"][0])) > 20 * d1
+    assert float(np.linalg.norm(e[5e-4] - runs[5e-4].records["e_m"][0])) > 20 * d1
 
 
 def test_force_balance_holds_at_every_record(load_step_runs):

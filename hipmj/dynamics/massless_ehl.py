@@ -3,16 +3,24 @@
 dh/dt = -(V_Ob . e_r) + dw/dt (issue 13). The deformation rate is stiff (the squeeze-film
 time of a deformed metal-on-metal contact is ~1e2 s against gait steps of ~1e-3 s,
 hipmj.reynolds.transient), so instead of Cash-Karp stages with a lagged dw/dt (unstable
-for steps below twice the local time constant) the film is advanced by backward Euler in
+for steps below twice the local time constant) the film is advanced by an implicit BDF in
 h: each step solves, at t + dt,
 
-    A(h_n) p + S (h(e, p) - h_n) / dt = f0(h_n),  h(e, p) = c - e . e_r + K p,  p >= 0
+    A(h*) p + S (a0 h(e, p) - a1 h_n + a2 h_{n-1}) / dt = f0(h*),  h(e, p) = c - e . e_r + K p,  p >= 0
     F_pressure(p) + F_friction + load(t + dt) + m g = 0                          (force balance)
 
 for the pressure and the head position e together (a Newton iteration on e around the
-film step's complementarity solve); the head velocity recorded is (e_{n+1} - e_n) / dt.
-The step size is controlled by hipmj.integrate.AdaptiveBackwardEuler (first-order local
-error from the linear predictor, integrator.atol_position_m). The friction force enters
+film step's complementarity solve). BDF2 with variable steps (w = dt / dt_prev: a0 =
+(1 + 2w)/(1 + w), a1 = 1 + w, a2 = w^2/(1 + w)) from the third step on, the coefficients and
+the wedge on the film extrapolated linearly to t + dt (h*: e and p extrapolated), which
+keeps the step second order; backward Euler (a0 = a1 = 1, a2 = 0, h* = h_n) on the first two
+steps (the initialisation and the one after it). In TransientFilmStep terms a BDF2 step is
+the backward-Euler one with dt / a0 and the reference film (a1 h_n - a2 h_{n-1}) / a0. The
+head velocity recorded is the method's derivative (a0 e - a1 e_n + a2 e_{n-1}) / dt. The step
+size is controlled by hipmj.integrate.AdaptiveBackwardEuler (the local error from the
+predictor of the method's order, integrator.atol_position_m). On the first 0.3 s of the gait
+at atol 1e-9 m BDF2 takes 67 steps against backward Euler's 106 and its hmin is within 2e-4
+of the atol -> 0 limit, backward Euler's 4.6e-3 off (docs/validation_ehl.md). The friction force enters
 the balance from the last evaluation of the film integrals (Newton repeats until the
 balance with the step's own friction holds to integrator.balance_rtol). MuJoCo holds the
 model as in the rigid massless mode (rotation, translation, wrench written each step).
@@ -37,6 +45,8 @@ MAX_NEWTON = 12
 #: (otherwise dF/de is Broyden-updated from the step)
 SLOW_NEWTON = 0.5
 DEBUG = False
+#: second-order BDF in the film (False: backward Euler throughout)
+BDF2 = True
 #: relative PCG tolerance of the first solve of a step (at the predicted head position)
 PREDICTOR_TOL = 1e-5
 
@@ -60,6 +70,12 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._t_prev = None
         self._J = None                 # dF/de (N/m) of the step's pressure force, kept between steps
         self._pending = None           # (t, e, v, result, load) of the tentative step
+        # BDF2: the state before the accepted one (e m, p Pa, film h m) and the accepted film
+        self._e_old = np.zeros(3)
+        self._p_old, self._h_old, self._h_acc, self._h_new, self._p_x = (np.zeros(n0) for _ in range(5))
+        self._n_acc = 0                # accepted steps (BDF2 from the third)
+        self.order = 1                 # order of the last tentative step (read by the integrator)
+        self.bdf = (1.0, 1.0, 0.0)
         self._w0 = np.zeros(n0)
         self.step_newton_iterations = 0
 
@@ -84,6 +100,7 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._e_acc[:] = e
         self._v_acc[:] = 0.0
         self._fric_acc[:] = r.friction_N
+        np.copyto(self._h_acc, self.solver.film.h_node[:self.step_solver.n0])
         self._write_model(t, e, self._v_acc, r, load, omega)
         self.record_accepted(t, e, self._v_acc, r, load)
 
@@ -117,7 +134,23 @@ class MasslessElasticDynamics(MasslessDynamics):
         f_ext = load + self.m * self.g_grid
         tol = self.cfg.integrator.balance_rtol * max(float(np.linalg.norm(f_ext)), 1e-9)
         first = self._t_prev is None       # the consistent initialisation (AdaptiveBackwardEuler)
-        T.prepare(self._e_acc, self._v_acc, omega, self._p_acc, h)
+        # BDF2 from the third step on (the first is the initialisation, the second has no
+        # consistent previous film): dh/dt ~ (a0 h_{n+1} - a1 h_n + a2 h_{n-1}) / h, the
+        # coefficients and the wedge on the film extrapolated linearly to t + h (second order)
+        bdf2 = BDF2 and self._n_acc >= 2 and self._t_prev is not None and self._t_acc > self._t_prev
+        if bdf2:
+            w = h / (self._t_acc - self._t_prev)
+            a0, a1, a2 = (1.0 + 2.0 * w) / (1.0 + w), 1.0 + w, w * w / (1.0 + w)
+            e_x = self._e_acc + w * (self._e_acc - self._e_old)
+            np.multiply(self._p_acc, 1.0 + w, out=self._p_x)
+            self._p_x -= w * self._p_old
+            T.prepare(e_x, self._v_acc, omega, self._p_x, h / a0)
+            T.h_prev[:] = (a1 * self._h_acc - a2 * self._h_old) / a0
+            self.bdf = (a0, a1, a2)
+        else:
+            T.prepare(self._e_acc, self._v_acc, omega, self._p_acc, h)
+            self.bdf = (1.0, 1.0, 0.0)
+        self.order = 2 if bdf2 else 1
         p = self._p_new
         np.copyto(p, self._p_acc)
         e = self._e_acc + h * self._v_acc
@@ -146,9 +179,12 @@ class MasslessElasticDynamics(MasslessDynamics):
                 # piecewise affine in e: exact while the cavitated set holds)
                 self._J += np.outer(R - R_prev - self._J @ de, de) / float(de @ de)
             if rn <= tol:
-                # the initialisation's jump is not a velocity: the head starts at rest there
-                v = np.zeros(3) if first else (e - self._e_acc) / h
+                # the initialisation's jump is not a velocity: the head starts at rest there;
+                # else the method's own derivative of e
+                a0, a1, a2 = self.bdf
+                v = np.zeros(3) if first else (a0 * e - a1 * self._e_acc + a2 * self._e_old) / h
                 r = self._result(t1, e, v, omega, p)
+                np.copyto(self._h_new, self.solver.film.h_node[:T.n0])
                 R_full = r.total_N + f_ext
                 if float(np.linalg.norm(R_full)) <= tol:
                     self._pending = (t1, e.copy(), v, r, load, omega)
@@ -170,7 +206,12 @@ class MasslessElasticDynamics(MasslessDynamics):
 
     def commit(self):
         t1, e, v, r, load, omega = self._pending
+        np.copyto(self._p_old, self._p_acc)
+        np.copyto(self._h_old, self._h_acc)
+        self._e_old[:] = self._e_acc
         np.copyto(self._p_acc, self._p_new)
+        np.copyto(self._h_acc, self._h_new)
+        self._n_acc += 1
         self._t_prev = self._t_acc
         self._fric_prev[:] = self._fric_acc
         self._t_acc = t1
@@ -209,7 +250,8 @@ class MasslessElasticDynamics(MasslessDynamics):
                  t_acc=-math.inf if self._t_acc is None else self._t_acc, fric_acc=self._fric_acc.copy(),
                  t_prev=-math.inf if self._t_prev is None else self._t_prev, fric_prev=self._fric_prev.copy(),
                  J_e=np.zeros((0, 0)) if self._J is None else self._J.copy(),
-                 step_newton_iterations=self.step_newton_iterations)
+                 step_newton_iterations=self.step_newton_iterations, e_old=self._e_old.copy(),
+                 p_old=self._p_old.copy(), h_old=self._h_old.copy(), h_acc=self._h_acc.copy(), n_acc=self._n_acc)
         return d
 
     def restore_state(self, d):
@@ -225,6 +267,11 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._fric_prev[:] = d["fric_prev"]
         self._J = None if d["J_e"].size == 0 else np.array(d["J_e"])
         self.step_newton_iterations = int(d["step_newton_iterations"])
+        self._e_old[:] = d["e_old"]
+        self._p_old[:] = d["p_old"]
+        self._h_old[:] = d["h_old"]
+        self._h_acc[:] = d["h_acc"]
+        self._n_acc = int(d["n_acc"])
         if self._t_acc is not None:
             # the record of the accepted state, recomputed from it exactly as commit() had it
             t, e, v = self._t_acc, self._e_acc.copy(), self._v_acc.copy()

@@ -7,7 +7,9 @@ With elastic surfaces the squeeze term is the rate of the whole film (issue 13),
 Its deformation part is stiff: in the contact the term S K p / dt is larger than the
 Poiseuille term by 12 mu a^3 / (E' h^3 dt) (about 2e5 for metal-on-metal at 0.5 Pa s,
 a = 4 mm, h = 0.2 um, dt = 1 ms: a squeeze-film time of ~200 s), so an explicit (lagged)
-rate is unstable and the film is advanced with backward Euler in the film thickness:
+rate is unstable and the film is advanced implicitly in the film thickness (backward Euler
+here; hipmj.dynamics.massless_ehl makes BDF2 steps of it with dt / a0 and the reference film
+(a1 h_n - a2 h_{n-1}) / a0):
 
     A(h_n) p + S (c - e . e_r + K p - h_n) / dt = f0(h_n),    p >= 0 (cavitation),  (Eq. 13 + dh/dt)
 
