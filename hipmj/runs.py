@@ -544,12 +544,12 @@ RESOLVED_CELLS = 2.0
 
 
 #: cells across the diameter of the Hertz contact of the run's largest load: the elastic main
-#: job at 64 x 64 (12.4 cells at 1990 N) has its stance hmin, pmax and friction within 2 % of
-#: 128 x 128 (docs/validation_ehl.md, "The main job on a finer grid")
+#: job at 64 x 64 (12.4 cells at 1990 N) has its pmax and friction within 2 % of 128 x 128 and
+#: its stance hmin within 2.5 % (docs/validation_ehl.md, "The main job on a finer grid")
 RESOLVED_CONTACT_CELLS = 12.0
 #: cells across the thinnest-film zone (half-width sqrt(2 hmin / |e|)) on elastic surfaces: at
-#: 2.2 cells (the main job's swing minimum at 64 x 64) hmin is 15 % off the 128 x 128 run's
-#: (4.8 cells there, itself not checked against a finer grid)
+#: 2.4 cells (the main job's swing minimum at 64 x 64) hmin is 11 % off the 128 x 128 run's
+#: (5.1 cells there, itself not checked against a finer grid)
 RESOLVED_THIN_FILM_CELLS_ELASTIC = 4.8
 
 
