@@ -101,14 +101,41 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
     steady = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, False,
                         cfg.contact, deformation=bearing_deformation(cfg), asperities=asperity_model(cfg),
                         flow_factors=flow_factor_model(cfg))
+    elastic_massless = (cfg.dynamics.mode == "massless" and steady.deformation is not None
+                        and not steady.deformation.is_rigid)
     try:
         eq = steady_equilibrium(steady, W, omega, penetration_m=contact_reach_m(cfg))
+    except FilmRupture:
+        if not elastic_massless:
+            raise
+        return elastic_start_guess(cfg, W, omega), np.zeros(3)   # as below
     except EquilibriumError as ex:
+        if elastic_massless:
+            # the massless mode on elastic surfaces starts from any state (its first step is
+            # the consistent initialisation): where the steady EHL balance is not found (the
+            # steady solver's limits, e.g. synovial viscosity), the head starts along the load
+            # with the undeformed gap at its thinnest equal to the Jin, Dowson & Fisher film
+            # for the load and speed, and the surfaces deform under the load in the first step
+            return elastic_start_guess(cfg, W, omega), np.zeros(3)
         raise ConfigError(field_, f"no steady film balance for the load of {float(np.linalg.norm(W)):.4g} N at "
                           f"run.t_start_s = {format_time_s(t0)} from {src} (head mass {hip.head_mass():g} kg): {ex}",
                           "check the gait file's force unit and body weight (a walking load peaks at 1.5-4 kN), "
                           f"dynamics.head_mass_kg, or refine the grid; {given}") from None
     return eq.e_m, np.zeros(3)
+
+
+def elastic_start_guess(cfg: RunConfig, W_N, omega_radps) -> np.ndarray:
+    """e0 (m, grid frame) along the load W with c - |e0| = the Jin, Dowson & Fisher (1997)
+    minimum film hmin = 2.8 R (eta u / E' R)^0.65 (W / E' R^2)^-0.21 (u = |omega| R1 / 2),
+    capped at c / 2: the start of a massless elastic run where no steady EHL balance is found."""
+    from .elastic.formulas import equivalent_radius, jin_hmin
+    geo = cfg.geometry
+    R1 = geo.Rc_m - geo.c_m
+    W = np.asarray(W_N, float)
+    Wn = float(np.linalg.norm(W))
+    h0 = jin_hmin(Wn, equivalent_radius(R1, geo.Rc_m), cfg.bearing.reduced_modulus_Pa, cfg.fluid.mu_Pas,
+                  0.5 * float(np.linalg.norm(omega_radps)) * R1)
+    return (geo.c_m - min(h0, 0.5 * geo.c_m)) * W / Wn
 
 
 def end_time(cfg: RunConfig, period_s: float, t_end_s: float | None = None) -> float:

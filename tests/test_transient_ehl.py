@@ -235,3 +235,28 @@ def test_adaptive_backward_euler_error_and_steps_scale_as_its_order():
         assert err[atol] < 2.0 * math.sqrt(2.0 * atol), (atol, err[atol])
     assert 6 < err[1e-6] / err[1e-8] < 14, err
     assert 6 < n[1e-8] / n[1e-6] < 14, n
+
+
+def test_massless_elastic_starts_where_no_steady_ehl_balance_is_found():
+    """At synovial viscosity (0.0025 Pa s) the steady EHL balance of the first load is not
+    found on this grid; the massless elastic run starts along the load with the undeformed
+    gap c - |e0| equal to the Jin, Dowson & Fisher film (2.8 R U^0.65 W^-0.21, computed here
+    from its closed form) and balances from its first step on (to 1e-5 of the load)."""
+    from hipmj.elastic.formulas import equivalent_radius, jin_hmin
+    from hipmj.simulate import Loading, prepare
+    cfg = load_config(overrides=("grid.n_theta=32", "grid.n_phi=32", "fluid.mu_Pas=0.0025"))
+    pr = prepare(cfg, t_end_s=0.005)
+    ld = Loading(cfg)
+    W = ld.load(0.0) + pr.hip.head_mass() * np.array(pr.hip.gravity)
+    geo = cfg.geometry
+    R1 = geo.Rc_m - geo.c_m
+    h0 = jin_hmin(float(np.linalg.norm(W)), equivalent_radius(R1, geo.Rc_m), cfg.bearing.reduced_modulus_Pa,
+                  0.0025, 0.5 * float(np.linalg.norm(ld.omega(0.0))) * R1)
+    assert 1e-9 < h0 < 1e-7
+    assert geo.c_m - np.linalg.norm(pr.e0) == pytest.approx(h0, rel=1e-9)
+    np.testing.assert_allclose(np.cross(pr.e0, W), 0.0, atol=1e-12 * np.linalg.norm(W))   # along the load
+    out = simulate(cfg, prepared=pr)
+    assert out.status == "completed", out.message
+    rec = out.records[1:]
+    R = rec["fluid_N"] + rec["friction_N"] + rec["load_N"] + pr.hip.head_mass() * np.array(pr.hip.gravity)
+    assert np.linalg.norm(R, axis=1).max() < 1e-5 * np.linalg.norm(W)

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from ..errors import SolverError, format_time_s
+from ..errors import FilmRupture, SolverError, format_time_s
 from ..film import FilmState
 from ..integrate import AdaptiveBackwardEuler
 from ..reynolds.transient import StepSolveError, TransientFilmStep
@@ -92,7 +92,7 @@ class MasslessElasticDynamics(MasslessDynamics):
         try:
             r = s.solve(FilmState(e, np.zeros(3), omega), warm=False, tol=self.cfg.solver.tol)
             np.copyto(self._p_acc, s.pressure.ravel())
-        except SolverError:
+        except (SolverError, FilmRupture):   # no steady film at e: start undeformed
             self._p_acc[:] = 0.0
             r = self._result(t, e, np.zeros(3), omega, self._p_acc)
         self.film_solves += 1
