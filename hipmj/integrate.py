@@ -182,6 +182,14 @@ class StepControl:
                               "pass a function (t, y) -> h_max or None")
 
 
+def record_rejection(integ) -> None:
+    """Count a rejected attempt of an adaptive integrator and let its caller roll back
+    (on_reject), before the retry."""
+    integ.n_rejected += 1
+    if integ.on_reject is not None:
+        integ.on_reject()
+
+
 class AcceptedStep(NamedTuple):
     """One accepted step: new time t (s), new state y (copy, units of y), the step h_used
     (s), the scaled error norm (<= 1) and the number of rejected attempts before it."""
@@ -315,9 +323,7 @@ class AdaptiveCashKarp:
             if err <= 1.0:
                 break
             n_rej += 1
-            self.n_rejected += 1
-            if self.on_reject is not None:
-                self.on_reject()
+            record_rejection(self)
             h = h_try * self._shrink_factor(err)
             if h < c.h_min:
                 raise StepSizeUnderflow(
@@ -464,9 +470,7 @@ class AdaptiveBackwardEuler:
             if err <= 1.0:
                 break
             n_rej += 1
-            self.n_rejected += 1
-            if self.on_reject is not None:
-                self.on_reject()
+            record_rejection(self)
             h = h_try * min(fac, 1.0)
             if h < c.h_min:
                 raise StepSizeUnderflow(f"step size {h!r} fell below h_min = {c.h_min!r} after {n_rej} rejections",
