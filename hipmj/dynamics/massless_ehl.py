@@ -44,7 +44,6 @@ MAX_NEWTON = 12
 #: a Newton step that reduces the balance residual by less than this factor refreshes dF/de
 #: (otherwise dF/de is Broyden-updated from the step)
 SLOW_NEWTON = 0.5
-DEBUG = False
 #: second-order BDF in the film (False: backward Euler throughout)
 BDF2 = True
 #: relative PCG tolerance of the first solve of a step (at the predicted head position)
@@ -72,7 +71,7 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._pending = None           # (t, e, v, result, load) of the tentative step
         # BDF2: the state before the accepted one (e m, p Pa, film h m) and the accepted film
         self._e_old = np.zeros(3)
-        self._p_old, self._h_old, self._h_acc, self._h_new, self._p_x = (np.zeros(n0) for _ in range(5))
+        self._p_old, self._h_old, self._h_acc, self._h_new, self._p_x, self._scratch = (np.zeros(n0) for _ in range(6))
         self._n_acc = 0                # accepted steps (BDF2 from the third)
         self.order = 1                 # order of the last tentative step (read by the integrator)
         self.bdf = (1.0, 1.0, 0.0)
@@ -142,10 +141,14 @@ class MasslessElasticDynamics(MasslessDynamics):
             w = h / (self._t_acc - self._t_prev)
             a0, a1, a2 = (1.0 + 2.0 * w) / (1.0 + w), 1.0 + w, w * w / (1.0 + w)
             e_x = self._e_acc + w * (self._e_acc - self._e_old)
+            np.multiply(self._p_old, w, out=self._scratch)
             np.multiply(self._p_acc, 1.0 + w, out=self._p_x)
-            self._p_x -= w * self._p_old
+            self._p_x -= self._scratch
             T.prepare(e_x, self._v_acc, omega, self._p_x, h / a0)
-            T.h_prev[:] = (a1 * self._h_acc - a2 * self._h_old) / a0
+            # the reference film (a1 h_n - a2 h_{n-1}) / a0 in place of h_n
+            np.multiply(self._h_old, a2 / a0, out=self._scratch)
+            np.multiply(self._h_acc, a1 / a0, out=T.h_prev)
+            T.h_prev -= self._scratch
             self.bdf = (a0, a1, a2)
         else:
             T.prepare(self._e_acc, self._v_acc, omega, self._p_acc, h)
@@ -173,7 +176,6 @@ class MasslessElasticDynamics(MasslessDynamics):
             self.film_solves += 1
             R = T.pressure_force(p) + fric + f_ext
             rn = float(np.linalg.norm(R))
-            if DEBUG: print(f"t {t1:.4f} k {k} rn {rn:.3e} tol {tol:.1e} cg {T.cg_iterations}")
             if de is not None and R_prev is not None:
                 # Broyden's update of dF/de from the step just taken (the pressure force is
                 # piecewise affine in e: exact while the cavitated set holds)

@@ -95,13 +95,11 @@ def line_gs(o, n_i, n_j, aE, aW, aN, aS, creact, x, b, fixed, use_fixed, reverse
 @njit(cache=True)
 def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, x, b, r):
     """r = b - (A + diag(creact)) x on the interior, 0 on the rim."""
-    apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, r)
-    for k in range(n_i * n_j):
-        r[o + k] = b[o + k] - r[o + k]
-    for i in range(n_i):
-        for j in range(n_j):
-            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
-                r[o + i * n_j + j] = 0.0
+    apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, r)   # 0 on the rim
+    for i in range(1, n_i - 1):
+        for j in range(1, n_j - 1):
+            idx = o + i * n_j + j
+            r[idx] = b[idx] - r[idx]
 
 
 @njit(cache=True)
@@ -181,6 +179,48 @@ def combine_operator(n_i, n_j, aE, aW, aN, aS, zero, S_over_dt, w, x, y, fixed):
     apply_operator(0, n_i, n_j, aE, aW, aN, aS, zero, x, y)
     for k in range(n_i * n_j):
         y[k] = 0.0 if fixed[k] else y[k] + S_over_dt[k] * w[k]
+
+
+@njit(cache=True)
+def step_rhs(h_prev, e_r, ex, ey, ez, c, S_over_dt, f0, out):
+    """b(e) = f0 - S (c - e . e_r - h_ref) / dt at the finest nodes (S_over_dt is 0 on the rim,
+    f0 too)."""
+    for k in range(out.shape[0]):
+        out[k] = f0[k] + S_over_dt[k] * (h_prev[k] + ex * e_r[k, 0] + ey * e_r[k, 1] + ez * e_r[k, 2] - c)
+
+
+@njit(cache=True)
+def free_interior(n_i, n_j, x, fixed):
+    """x = 0 at the rim and the fixed nodes (in place)."""
+    for i in range(n_i):
+        for j in range(n_j):
+            idx = i * n_j + j
+            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1 or fixed[idx]:
+                x[idx] = 0.0
+
+
+@njit(cache=True)
+def cg_update(al, pv, q, x, r):
+    """x += al pv, r -= al q (one CG step, in place)."""
+    for k in range(x.shape[0]):
+        x[k] += al * pv[k]
+        r[k] -= al * q[k]
+
+
+@njit(cache=True)
+def cg_direction(beta, z, pv):
+    """pv = z + beta pv (in place)."""
+    for k in range(pv.shape[0]):
+        pv[k] = z[k] + beta * pv[k]
+
+
+@njit(cache=True)
+def weighted_norm(w, a):
+    """|w a| (2-norm of the elementwise product)."""
+    t = 0.0
+    for k in range(a.shape[0]):
+        t += (w[k] * a[k]) ** 2
+    return math.sqrt(t)
 
 
 @njit(cache=True)
@@ -264,6 +304,16 @@ class TransientFilmStep:
         self.interior[1:-1, 1:-1] = True
         self.interior = self.interior.ravel()
         self.S_over_dt = np.zeros(n0)
+        self._S_interior = self.S_m2 * self.interior
+        # S_l diag(K_l) per level (m^3/Pa, 0 on the rims): the preconditioner's reaction
+        # term times dt, fixed for the grid
+        self._SK_diag = np.zeros(ntot)
+        for l in range(g.levels):
+            o, li, lj = int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l])
+            ot = int(g.theta_offset[l])
+            c = (np.repeat(Rc * Rc * g.sin_theta[ot:ot + li], lj) * self.op.diagonal(l)).reshape(li, lj)
+            c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
+            self._SK_diag[o:o + li * lj] = c.ravel()
         self.h_prev = np.zeros(n0)    # h_n at the finest nodes (m)
         self.f0 = np.zeros(n0)        # -wedge on h_n
         self.f_scale = 1.0
@@ -290,26 +340,16 @@ class TransientFilmStep:
         K.assemble_levels(g.levels, g.ni, g.nj, g.node_offset, g.theta_offset, g.sin_theta, g.sin_theta_half,
                           g.dtheta, g.dphi, s.geometry.Rc_m, s.fluid.mu_Pas, False, s.ut_face, s.up_face,
                           fl.h_theta, fl.h_phi, fl.dhdt, s.aE, s.aW, s.aN, s.aS, s.f0, s.film_floor_m, s.p, s.mods)
-        Rc = s.geometry.Rc_m
-        for l in range(g.levels):
-            o, ni, nj = int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l])
-            ot = int(g.theta_offset[l])
-            Sl = np.repeat(Rc * Rc * g.sin_theta[ot:ot + ni], nj)
-            c = (Sl * op.diagonal(l) / dt).reshape(ni, nj)
-            c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
-            self.creact[o:o + ni * nj] = c.ravel()
+        np.multiply(self._SK_diag, 1.0 / dt, out=self.creact)
         np.copyto(self.h_prev, fl.h_node[:n0])
         np.copyto(self.f0, s.f0[:n0])
-        np.multiply(self.S_m2, self.interior / dt, out=self.S_over_dt)
-        self.f_scale = max(float(np.linalg.norm(self.f0)), float(np.linalg.norm(self.S_over_dt * self.h_prev)) * 1e-6)
+        np.multiply(self._S_interior, 1.0 / dt, out=self.S_over_dt)
+        self.f_scale = max(math.sqrt(float(self.f0 @ self.f0)), weighted_norm(self.S_over_dt, self.h_prev) * 1e-6)
 
     def rhs(self, e, out):
         """b(e) = f0 - S (c - e . e_r - h_n) / dt at the finest nodes."""
-        c = self.s.geometry.c_m
-        out[:] = self.h_prev + self.e_r @ e - c
-        out *= self.S_over_dt
-        out += self.f0
-        out *= self.interior
+        step_rhs(self.h_prev, self.e_r, float(e[0]), float(e[1]), float(e[2]), self.s.geometry.c_m,
+                 self.S_over_dt, self.f0, out)
         return out
 
     def matvec(self, x, y, fixed):
@@ -332,12 +372,10 @@ class TransientFilmStep:
         n0 = self.n0
         self._fixed_cur = fixed
         r, z, zold, pv, q = self._rv, self._zv, self._zold, self._pv, self._q
-        x[fixed] = 0.0
-        x *= self.interior
+        free_interior(self.ni, self.nj, x, fixed)
         self.matvec(x, q, fixed)
         np.subtract(b, q, out=r)
-        r[fixed] = 0.0
-        r *= self.interior
+        free_interior(self.ni, self.nj, r, fixed)
         if math.sqrt(dot_masked(n0, r, r, fixed)) <= target:
             return 0
         self.precondition(r, z)
@@ -346,8 +384,7 @@ class TransientFilmStep:
         for it in range(1, self.max_cg + 1):
             self.matvec(pv, q, fixed)
             al = rz / dot_masked(n0, pv, q, fixed)
-            x += al * pv
-            r -= al * q
+            cg_update(al, pv, q, x, r)
             if math.sqrt(dot_masked(n0, r, r, fixed)) <= target:
                 self.cg_iterations += it
                 return it
@@ -356,8 +393,7 @@ class TransientFilmStep:
             rz_new = dot_masked(n0, r, z, fixed)
             beta = (rz_new - dot_masked(n0, r, zold, fixed)) / rz   # Polak-Ribiere: flexible
             rz = rz_new
-            pv *= beta
-            pv += z
+            cg_direction(beta, z, pv)
         self.cg_iterations += self.max_cg
         raise StepSolveError(f"conjugate gradients did not reach the residual {target:.3e} in {self.max_cg} "
                              f"iterations (residual {math.sqrt(dot_masked(n0, r, r, fixed)):.3e})")
@@ -375,8 +411,7 @@ class TransientFilmStep:
             its += self.cg(b, p, fixed, tol * self.f_scale)
             self.matvec(p, self._q, self._fixed_work)       # the full residual at all interior nodes
             r = self._q
-            np.subtract(b, r, out=r)
-            r *= self.interior
+            np.subtract(b, r, out=r)        # 0 - 0 on the rim (b and M p are 0 there)
             self.active_set_iterations += 1
             if active_set_update(self.ni, self.nj, p, r, fixed) == 0:
                 self.solves += 1
