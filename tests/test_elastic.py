@@ -71,6 +71,31 @@ def test_fft_apply_equals_direct_sum_every_level(backend, n_theta):
         assert 0.0 < op.coupling(level)[k] < op.diagonal(level)[k]
 
 
+def test_banded_high_frequencies_keep_the_operator_to_its_tolerance():
+    """At 128 x 128 the phi frequencies from f0 on are applied by their band in theta
+    (operators.BAND_TOL): fewer than half the kernel entries are kept, and the deformation of
+    a random and of a Hertz-like pressure differs from the exact operator's (band_tol = 0,
+    every entry) by less than BAND_TOL of its largest value. The 64 x 64 operator keeps every
+    entry (its results are those of the exact operator)."""
+    from hipmj.elastic.operators import BAND_TOL
+    g = CupGrid(128, 128, math.pi / 4, 1)
+    banded = HalfSpaceOperator(g, RC, E_STAR)
+    exact = HalfSpaceOperator(g, RC, E_STAR, band_tol=0.0)
+    assert exact.band_fraction() == 1.0
+    assert 0.3 < banded.band_fraction() < 0.5
+    assert HalfSpaceOperator(CupGrid(64, 64, math.pi / 4, 1), RC, E_STAR).band_fraction() == 1.0
+    rng = np.random.default_rng(5)
+    th = np.linspace(0.0, 1.0, g.shape[0])[:, None]
+    ph = np.linspace(0.0, 1.0, g.shape[1])[None, :]
+    r2 = ((th - 0.45) ** 2 + (ph - 0.55) ** 2) / 0.04
+    hertz = 5e7 * np.sqrt(np.clip(1.0 - r2, 0.0, None))
+    for p in (_rim_zero(rng.random(g.shape) * 1e7), hertz):
+        w0, w1 = np.empty(p.size), np.empty(p.size)
+        exact.apply(0, p.ravel(), w0)
+        banded.apply(0, p.ravel(), w1)
+        assert np.abs(w1 - w0).max() < BAND_TOL * np.abs(w0).max()
+
+
 def test_rigid_and_column():
     g = CupGrid.full_depth(16, 16)
     p = np.linspace(0.0, 5e6, 17 * 17)

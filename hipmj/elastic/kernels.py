@@ -183,13 +183,46 @@ def theta_sum_even_odd(keo, p_hat, w_hat, z):
                 w_hat[n - 1 - i, f] = complex(er - o_r, ei - o_i)
 
 
+@njit(cache=True, fastmath=_SUM_FLAGS)
+def theta_sum_banded(vals, ptr, band, f0, p_hat, w_hat, z):
+    """Per phi frequency f >= f0 the theta sum w_hat[:, f] = K_f p_hat[:, f] of a banded
+    kernel: K_f(i, k) = 0 for |i - k| > band[f] (the entries dropped there are below the
+    operator's band tolerance: HalfSpaceOperator). vals[ptr[f] + i * (2 b + 1) + (k - i + b)]
+    = K_f(i, k) for every row i (b = band[f]; the entries outside the grid stay 0 and are
+    skipped). p_hat, w_hat: (n, F) complex; z: (2, n) workspace. Frequencies f < f0 are left
+    to theta_sum_even_odd."""
+    n, F = p_hat.shape
+    zr = z[0]
+    zi = z[1]
+    for f in range(f0, F):
+        b = band[f]
+        width = 2 * b + 1
+        base = ptr[f]
+        for k in range(n):
+            zr[k] = p_hat[k, f].real
+            zi[k] = p_hat[k, f].imag
+        for i in range(n):
+            lo = max(0, i - b)
+            hi = min(n, i + b + 1)
+            o = base + i * width - (i - b)
+            row = vals[o + lo:o + hi]
+            a = zr[lo:hi]
+            c = zi[lo:hi]
+            sr = 0.0
+            si = 0.0
+            for k in range(hi - lo):
+                sr += row[k] * a[k]
+                si += row[k] * c[k]
+            w_hat[i, f] = complex(sr, si)
+
+
 @njit(cache=True)
 def even_odd_columns(p_hat, h, z, zz):
     """The right-hand sides of theta_sum_even_odd for a matrix product: zz[f, :, 0:2] =
     (re, im) of [pe | po] (rows i < h of w), zz[f, :, 2:4] = of [pe | -po] (rows n-1-i).
-    p_hat: (n, F) complex; z: (2, n) workspace; zz: (F, n, 4)."""
-    n, F = p_hat.shape
-    for f in range(F):
+    p_hat: (n, F) complex; z: (2, n) workspace; zz: (F0, n, 4), the frequencies f < F0."""
+    n = p_hat.shape[0]
+    for f in range(zz.shape[0]):
         even_odd_parts(p_hat, f, h, z)
         for k in range(n):
             sign = 1.0 if k < h else -1.0
@@ -202,11 +235,12 @@ def even_odd_columns(p_hat, h, z, zz):
 @njit(cache=True)
 def even_odd_rows(ww, w_hat):
     """w_hat (n, F) complex from the products ww[f, i, :] = keo[f] @ zz[f] (F, h, 4) of
-    even_odd_columns: row i from columns 0:2, row n-1-i from columns 2:4."""
-    n, F = w_hat.shape
+    even_odd_columns: row i from columns 0:2, row n-1-i from columns 2:4 (the frequencies
+    f < F0 of ww (F0, h, 4))."""
+    n = w_hat.shape[0]
     h = ww.shape[1]
     for i in range(h):
-        for f in range(F):
+        for f in range(ww.shape[0]):
             w_hat[i, f] = complex(ww[f, i, 0], ww[f, i, 1])
             if n - 1 - i != i:
                 w_hat[n - 1 - i, f] = complex(ww[f, i, 2], ww[f, i, 3])

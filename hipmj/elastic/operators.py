@@ -96,6 +96,34 @@ def column_compliance(E_Pa: float, nu: float, t_m: float) -> float:
 DENSE_MAX_NODES = 100
 
 
+#: the band tolerance of the half-space kernel: per phi frequency f the theta kernel K_f(i, k)
+#: decays like exp(-f |theta_i - theta_k| / sin theta) away from the diagonal; entries below
+#: BAND_TOL times the largest self-influence are dropped where that leaves a band cheaper
+#: than the full sum. The apply then costs O(N^2 log N) instead of O(N^3); its error is
+#: below 2 BAND_TOL of the largest deformation (tests/test_elastic.py), some 1e5 below the
+#: grid's discretisation error (scripts/bench_elastic.py measures both)
+BAND_TOL = 1e-8
+
+
+def band_widths(khat: np.ndarray, tol: float):
+    """Per frequency f the band b_f: the largest |i - k| with |K_f(i, k)| > tol * max_i
+    K_0(i, i), from the rows i < h of khat (F, h, n) (the others follow by the mirror
+    theta -> pi - theta, which keeps |i - k|); and f0, the first frequency from which every
+    band is cheaper than the even and odd parts (2 b_f + 1 < h). Returns (band, f0)."""
+    F, h, n = khat.shape
+    ref = tol * float(np.max(np.abs([khat[0, i, i] for i in range(h)])))
+    dist = np.abs(np.arange(h)[:, None] - np.arange(n)[None, :])
+    band = np.empty(F, np.int64)
+    for f in range(F):
+        big = np.abs(khat[f]) > ref
+        band[f] = int(dist[big].max()) if big.any() else 0
+    cheap = 2 * band + 1 < h
+    f0 = F
+    while f0 > 0 and cheap[f0 - 1]:
+        f0 -= 1
+    return band, f0
+
+
 class HalfSpaceOperator(DeformationOperator):
     """"half-space": w = 1 / (pi E*) int p / chord dA over the cup surface (elastic
     half-space with the reduced modulus E*, chord distances on the sphere of radius Rc).
@@ -106,9 +134,11 @@ class HalfSpaceOperator(DeformationOperator):
     transform K_f(i, k) (F = M + 1 frequencies) is symmetric under the mirror theta -> pi -
     theta, K_f(i, k) = K_f(ni-1-i, ni-1-k), so only its even and odd parts for the rows
     i < h = (ni + 1) / 2 are stored, keo[f, i] = [Ke(i, :h) | Ko(i, :ni - h)]
-    (kernels.theta_sum_even_odd; h * ni * F doubles per level). apply(): real FFT of each
-    theta row of p along phi, per frequency the theta sum by the even and odd parts of p_hat
-    (half the products of the plain sum), inverse FFT: O(N^3) + O(N^2 log N) per apply, no
+    (kernels.theta_sum_even_odd) for the low frequencies f < f0. From f0 on, K_f is banded
+    to BAND_TOL (`band_tol`; band_widths): the band |i - k| <= b_f of every row is stored
+    (kernels.theta_sum_banded), b_f ~ 1 / f. apply(): real FFT of each theta row of p along
+    phi, per frequency the theta sum (even and odd parts below f0, the band above),
+    inverse FFT: O(N^2 log N) per apply (O(N^3) with band_tol = 0, the exact operator), no
     allocation. Levels of at most DENSE_MAX_NODES nodes: the same operator as a dense matrix
     (built from the transform path), one matrix-vector product per apply.
 
@@ -119,16 +149,20 @@ class HalfSpaceOperator(DeformationOperator):
 
     BACKENDS = ("numba", "numpy-blas")
 
-    def __init__(self, grid, Rc_m: float, E_star_Pa: float, backend: str = "numba"):
+    def __init__(self, grid, Rc_m: float, E_star_Pa: float, backend: str = "numba",
+                 band_tol: float = BAND_TOL):
         super().__init__(grid)
         if backend not in self.BACKENDS:
             raise ValueError(f"backend must be one of {self.BACKENDS}, got {backend!r}")
+        if not (0.0 <= band_tol < 1e-3):
+            raise ValueError(f"band_tol must lie in [0, 1e-3), got {band_tol!r}")
         self.backend = backend
+        self.band_tol = float(band_tol)
         self.Rc_m = float(Rc_m)
         self.E_star_Pa = float(E_star_Pa)
         self.scale = 1.0 / (np.pi * self.E_star_Pa)
         self._keo, self._diag, self._pad, self._phat, self._what, self._wpad = [], [], [], [], [], []
-        self._z, self._zz, self._ww, self._coupling = [], [], [], []
+        self._z, self._zz, self._ww, self._coupling, self._band = [], [], [], [], []
         for l in range(self.levels):
             ni, nj = self._sizes[l]
             M = nj - 1
@@ -148,14 +182,31 @@ class HalfSpaceOperator(DeformationOperator):
                 for i in range(i0, i1):
                     kernels.circulant_rows(coef[i - i0], L, circ)
                     khat[:, i, :] = (self.scale * np.fft.rfft(circ, axis=1).real).T
-            # even and odd parts in theta (kernels.theta_sum_even_odd)
-            keo = np.empty((F, h, ni))
-            mirror = khat[:, :, ni - 1:ni - 1 - m:-1]     # K_f(i, ni-1-k), k < m
-            keo[:, :, :m] = 0.5 * (khat[:, :, :m] + mirror)
-            keo[:, :, h:] = 0.5 * (khat[:, :, :m] - mirror)
+            # the band of each frequency, and the first frequency f0 from which every band
+            # is cheaper than the even and odd parts (2 b + 1 < h products per row)
+            band, f0 = band_widths(khat, self.band_tol)
+            # frequencies f < f0: even and odd parts in theta (kernels.theta_sum_even_odd)
+            keo = np.empty((f0, h, ni))
+            mirror = khat[:f0, :, ni - 1:ni - 1 - m:-1]   # K_f(i, ni-1-k), k < m
+            keo[:, :, :m] = 0.5 * (khat[:f0, :, :m] + mirror)
+            keo[:, :, h:] = 0.5 * (khat[:f0, :, :m] - mirror)
             if h > m:
-                keo[:, :, m] = khat[:, :, m]
+                keo[:, :, m] = khat[:f0, :, m]
+            # frequencies f >= f0: the band |i - k| <= b of every row (kernels.theta_sum_banded)
+            ptr = np.zeros(F + 1, np.int64)
+            ptr[f0 + 1:] = np.cumsum(ni * (2 * band[f0:] + 1))
+            vals = np.zeros(int(ptr[-1]))
+            for f in range(f0, F):
+                b = int(band[f])
+                width = 2 * b + 1
+                for i in range(ni):
+                    lo, hi = max(0, i - b), min(ni, i + b + 1)
+                    o = int(ptr[f]) + i * width - (i - b)
+                    # rows i >= h by the mirror: K_f(i, k) = K_f(ni-1-i, ni-1-k)
+                    vals[o + lo:o + hi] = (khat[f, i, lo:hi] if i < h
+                                           else khat[f, ni - 1 - i, ni - 1 - lo:(ni - 1 - hi if hi < ni else None):-1])
             del khat
+            self._band.append((vals, ptr, band.astype(np.int64), f0))
             diag = np.empty((ni, nj))
             for i in range(ni):
                 diag[i, :] = self.scale * kernels.influence(self.Rc_m, st[i], ct[i], st[i], ct[i],
@@ -177,8 +228,8 @@ class HalfSpaceOperator(DeformationOperator):
             self._what.append(np.empty((ni, F), complex))
             self._wpad.append(np.empty((ni, L)))
             self._z.append(np.empty((2, ni)))
-            self._zz.append(np.zeros((F, ni, 4)))         # numpy-blas: the right-hand sides
-            self._ww.append(np.zeros((F, h, 4)))
+            self._zz.append(np.zeros((f0, ni, 4)))        # numpy-blas: the right-hand sides
+            self._ww.append(np.zeros((f0, h, 4)))
         # the small coarse levels: the dense influence matrix (from the transform path, one
         # apply per unit pulse), one BLAS matrix-vector product per apply
         self._dense = [None] * self.levels
@@ -226,6 +277,8 @@ class HalfSpaceOperator(DeformationOperator):
             kernels.even_odd_columns(phat, keo.shape[1], self._z[level], self._zz[level])
             np.matmul(keo, self._zz[level], out=self._ww[level])
             kernels.even_odd_rows(self._ww[level], what)
+        vals, ptr, band, f0 = self._band[level]
+        kernels.theta_sum_banded(vals, ptr, band, f0, phat, what, self._z[level])
         wpad = self._wpad[level]
         np.fft.irfft(what, n=wpad.shape[1], axis=1, out=wpad)
         w.reshape(ni, nj)[:] = wpad[:, :nj]
@@ -238,5 +291,14 @@ class HalfSpaceOperator(DeformationOperator):
         two phi neighbours (equal by the kernel's evenness in phi)."""
         return self._coupling[level]
 
+    def band_fraction(self, level: int = 0) -> float:
+        """The kernel entries kept on `level`, as a fraction of the even-and-odd sum over
+        every frequency (1.0 with band_tol = 0)."""
+        ni, nj = self._sizes[level]
+        h, F = (ni + 1) // 2, nj
+        vals, _, _, f0 = self._band[level]
+        return (f0 * h * ni + vals.size) / (F * h * ni)
+
     def memory_bytes(self):
-        return int(sum(k.nbytes for k in self._keo) + sum(d.nbytes for d in self._dense if d is not None))
+        return int(sum(k.nbytes for k in self._keo) + sum(b[0].nbytes for b in self._band)
+                   + sum(d.nbytes for d in self._dense if d is not None))
