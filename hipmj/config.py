@@ -134,9 +134,12 @@ class Fluid:
 
 @dataclass(frozen=True)
 class GridSpec:
-    """Cup grid: intervals in theta and phi (nodes = intervals + 1), phi start beta."""
-    n_theta: int = 64
-    n_phi: int = 64
+    """Cup grid: intervals in theta and phi (nodes = intervals + 1), phi start beta. The
+    default 128 x 128 is the coarsest grid on which the elastic main job's headline numbers
+    hold against a grid twice as fine (docs/validation_ehl.md, "The main job on a finer
+    grid"); the paper presets keep 64 x 64."""
+    n_theta: int = 128
+    n_phi: int = 128
     beta_deg: float = 45.0
 
     def __post_init__(self):
@@ -777,6 +780,9 @@ PRESETS: dict[str, dict] = {
         "bearing": {"material": "rigid"},
         "film": {"squeeze": False},
         "dynamics": {"mode": "inertial"},
+        # the grid of the paper model's documented runs (README, docs/validation.md); the
+        # everyday default moved to 128 x 128 for the elastic film
+        "grid": {"n_theta": 64, "n_phi": 64},
         "initial": {"mode": "given", "e_um": [1.4, -5.57, 29.32], "v_mps": [-0.0052, 0.0018, 0.0006],
                     "frame": "anatomical"},
         # force reuse does not pay on the head's orbit (the prediction misses by 4 %, median):

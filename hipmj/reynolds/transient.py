@@ -458,20 +458,32 @@ class TransientFilmStep:
         combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, x, q,
                          fixed)
 
+    def restart_residual(self, x, q, fixed):
+        """q = M x with the K x carried out of the last CG solve (x and the fixed set unchanged
+        since: solve's second pass on a set that held, which also keeps begin_cg's factorisation)."""
+        s = self.s
+        combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, x, q,
+                         fixed)
+
     def update_iterate(self, al, pv, q, x, r, fixed):
         """x += al pv, r -= al q, K x += al K pv (matvec left K pv in w); returns |r|^2 (free nodes)."""
         return cg_update(al, pv, q, self._w, x, r, self._kx, fixed)
 
     # ------------------------------------------------------------------ the solves
-    def cg(self, b, x, fixed, target):
+    def cg(self, b, x, fixed, target, restart=False):
         """Flexible preconditioned CG for M x = b on the free interior nodes (x = 0 at the
-        fixed ones), from the given x, to the residual 2-norm `target`; returns the iterations."""
+        fixed ones), from the given x, to the residual 2-norm `target`; returns the iterations.
+        restart: x and `fixed` are those the last cg left (restart_residual: no apply, no
+        refactorisation)."""
         n0 = x.shape[0]          # the unknowns (the mixed step's are blocks, transient_mixed)
         self._fixed_cur = fixed
-        self.begin_cg(fixed)
         r, z, zold, pv, q = self.cg_work
-        self.free_nodes(x, fixed)
-        self.start_residual(x, q, fixed)
+        if restart:
+            self.restart_residual(x, q, fixed)
+        else:
+            self.begin_cg(fixed)
+            self.free_nodes(x, fixed)
+            self.start_residual(x, q, fixed)
         np.subtract(b, q, out=r)
         self.free_nodes(r, fixed)
         if math.sqrt(dot_masked(n0, r, r, fixed)) <= target:
@@ -507,8 +519,9 @@ class TransientFilmStep:
         # inexact active set: the sets on the way are found with CG to the looser
         # set_tol; once the set holds there, CG to tol and the set checked again
         cur = max(tol, self.set_tol)
+        held = False
         for k in range(self.max_active_set):
-            its += self.cg(b, p, fixed, cur * self.f_scale)
+            its += self.cg(b, p, fixed, cur * self.f_scale, restart=held)
             # the full residual at all interior nodes (K p carried along by cg)
             s = self.s
             combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, p,
@@ -516,7 +529,8 @@ class TransientFilmStep:
             r = self._q
             np.subtract(b, r, out=r)        # 0 - 0 on the rim (b and M p are 0 there)
             self.active_set_iterations += 1
-            if active_set_update(self.ni, self.nj, p, r, fixed) == 0:
+            held = active_set_update(self.ni, self.nj, p, r, fixed) == 0
+            if held:
                 if cur <= tol:
                     self.solves += 1
                     return its
