@@ -87,3 +87,20 @@ def test_default_main_job_summary_reports_the_deformed_thin_film_zone(tmp_path):
     assert w == pytest.approx(8.4, abs=0.5)
     assert r["resolved"] is (w >= RESOLVED_THIN_FILM_CELLS_ELASTIC and r["contact_resolved"])
     assert r["resolved"] is False and "not grid-converged" in r["note"]   # 8.4 < 12 cells
+
+
+@pytest.mark.slow
+def test_default_grid_resolves_the_main_jobs_thin_film(tmp_path):
+    """The default grid (128 x 128, config.GridSpec) over the main job's first 0.3 s: the
+    deformed film's thin zone spans twice the cells of the 64 x 64 run above (the zone is
+    the same length, the spacing half: 8.4 -> ~17), at least the 12 the resolution criterion
+    asks, so the summary marks its thinnest film resolved."""
+    from hipmj.config import GridSpec, load_config
+    from hipmj.runs import RESOLVED_THIN_FILM_CELLS_ELASTIC, run_to_folder
+    assert (GridSpec().n_theta, GridSpec().n_phi) == (128, 128)
+    cfg = load_config(overrides=("output.plots=false", "output.rerun=false"))
+    s = run_to_folder(cfg, tmp_path / "r", progress=False, t_end_s=0.3)
+    r = s["resolution"]
+    w = r["cells_across_thinnest_film"]
+    assert w == pytest.approx(2 * 8.4, rel=0.1)
+    assert w >= RESOLVED_THIN_FILM_CELLS_ELASTIC and r["resolved"] is True
