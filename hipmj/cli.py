@@ -295,7 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega", type=_vec, default=_vec("0,0,2"), help="angular velocity, rad/s, grid frame")
     p.add_argument("--velocity-model", default=None, choices=Names(VELOCITY_MODELS),
                    help=_names_help("surface velocity model", VELOCITY_MODELS) + " (default: film.velocity_model)")
-    p.add_argument("--n", type=int, default=None, help="theta intervals (default: grid.n_theta of the config, 64)")
+    p.add_argument("--n", type=int, default=None, help="theta intervals (default: grid.n_theta of the config, 128)")
     p.add_argument("--m", type=int, default=None, help="phi intervals (default: = n)")
     p.add_argument("--beta", type=float, default=None, help="phi range start, deg (default: grid.beta_deg, 45)")
     p.add_argument("--squeeze", action="store_true", help="include the squeeze term dh/dt")
