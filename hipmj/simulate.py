@@ -167,14 +167,22 @@ def prepare(cfg: RunConfig, model_path=None, t_end_s: float | None = None, loadi
     initial state, solved here. Raises ConfigError/GaitDataError/ModelError; a caller that
     runs this before creating its results folder leaves nothing behind on bad input."""
     from .config import time_resolution_check
-    if cfg.film.squeeze and cfg.bearing.deformation_model != "none" and cfg.dynamics.mode != "massless":
+    if (cfg.film.squeeze and cfg.bearing.deformation_model != "none"
+            and cfg.dynamics.mode not in ("massless", "inertial")):
         raise ConfigError("film.squeeze", f"the squeeze term with elastic surfaces (bearing.material = "
                           f"{cfg.bearing.material!r}) needs the rate of the deformation, dh/dt = -(V_Ob . e_r) + dw/dt "
-                          f"(transient EHL), which only dynamics.mode = 'massless' computes (backward Euler in the "
-                          f"film, hipmj.dynamics.massless_ehl); the {cfg.dynamics.mode!r} mode would count the elastic "
-                          "approach as film thinning",
-                          "use dynamics.mode = 'massless', or film.squeeze = false in the inertial mode (the steady EHL "
-                          "film at every stage), or bearing.material = 'rigid'")
+                          f"(transient EHL), which the {cfg.dynamics.mode!r} mode does not compute (the massless and "
+                          "inertial modes do: hipmj.dynamics.massless_ehl, hipmj.dynamics.inertial_ehl)",
+                          "use dynamics.mode = 'massless' or 'inertial', film.squeeze = false, or bearing.material = 'rigid'")
+    if (cfg.film.squeeze and cfg.bearing.deformation_model != "none" and cfg.dynamics.mode == "inertial"
+            and cfg.contact.model != "none"):
+        raise ConfigError("contact.model", f"contact.model = {cfg.contact.model!r} in the inertial mode on elastic "
+                          f"surfaces (bearing.material = {cfg.bearing.material!r}) with film.squeeze = true: its film "
+                          "step (hipmj.dynamics.inertial_ehl, the rate of the whole film dh/dt = -(V_Ob . e_r) + dw/dt) "
+                          "carries no asperities",
+                          "use contact.model = 'none' (the run stops if the film closes), dynamics.mode = 'massless' "
+                          "(Greenwood-Tripp asperities on elastic surfaces), film.squeeze = false in the inertial mode "
+                          "(the steady EHL film at every stage), or bearing.material = 'rigid'")
     if (cfg.dynamics.mode == "massless" and cfg.bearing.deformation_model != "none"
             and cfg.contact.model not in ("none", "greenwood-tripp")):
         raise ConfigError("contact.model", f"contact.model = {cfg.contact.model!r} in the massless mode on elastic "

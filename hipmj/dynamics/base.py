@@ -128,19 +128,9 @@ class DynamicsMode(ABC):
     def film(self, t, e, v, omega, stage, tol=None) -> FilmResult:
         """The film at stage `stage` of the step at time t (tol: overrides the run's film tolerance)."""
         s = self.solver
-        it = self.cfg.integrator
-        warm = it.warm_start
-        slot = stage if self._bank_ok[stage] else 0
-        if warm and self._bank_ok[slot]:
-            t1, t2 = self._bank_t[slot], self._prev_t[slot]
-            if it.warm_extrapolation and slot == stage and self._prev_ok[slot] and t > t1 > t2:
-                # linear in time through this stage's last two fields, at most two of their
-                # spacings ahead (a long step after short ones must not overshoot)
-                K.extrapolate_field(self._bank[slot], self._prev[slot], min((t - t1) / (t1 - t2), 2.0),
-                                    s.pressure)
-                s.has_solution = True
-            else:
-                s.load_warm(self._bank[slot])
+        warm = self.cfg.integrator.warm_start
+        if self.warm_field(t, stage, s.pressure):
+            s.has_solution = True
         if self.tight:
             tol = self.cfg.solver.tol
         try:
@@ -149,6 +139,31 @@ class DynamicsMode(ABC):
             self.film_solves += 1
             r = s.solve(FilmState(e, v, omega), warm=False, tol=tol)  # one cold retry (full multigrid)
         self.film_solves += 1
+        self.keep_field(t, stage, s.pressure)
+        self.last_film = r
+        return r
+
+    def warm_field(self, t, stage, out) -> bool:
+        """The warm start of stage `stage` at time t written into `out` (Pa, the finest nodes,
+        shaped as the solver's pressure): that stage's newest field, extrapolated linearly in
+        time through its last two (integrator.warm_extrapolation), or stage 0's after a
+        rejection. False (out untouched) with integrator.warm_start = false or no field yet."""
+        it = self.cfg.integrator
+        slot = stage if self._bank_ok[stage] else 0
+        if not (it.warm_start and self._bank_ok[slot]):
+            return False
+        t1, t2 = self._bank_t[slot], self._prev_t[slot]
+        if it.warm_extrapolation and slot == stage and self._prev_ok[slot] and t > t1 > t2:
+            # linear in time through this stage's last two fields, at most two of their
+            # spacings ahead (a long step after short ones must not overshoot)
+            K.extrapolate_field(self._bank[slot], self._prev[slot], min((t - t1) / (t1 - t2), 2.0), out)
+        else:
+            np.copyto(out, self._bank[slot])
+        return True
+
+    def keep_field(self, t, stage, field) -> None:
+        """Keep `field` (Pa, finest nodes, shaped as the solver's pressure), solved at time t,
+        as stage `stage`'s newest warm start (its older one becomes the previous field)."""
         if self._bank_ok[stage] and t > self._bank_t[stage]:
             # time moved on at this stage: its newest field becomes the previous one
             np.copyto(self._prev[stage], self._bank[stage])
@@ -156,11 +171,9 @@ class DynamicsMode(ABC):
             self._prev_ok[stage] = True
         elif not self._bank_ok[stage]:
             self._prev_ok[stage] = False   # after a rejection: no consistent pair to extrapolate from
-        s.store_warm(self._bank[stage])
+        np.copyto(self._bank[stage], field)
         self._bank_t[stage] = t
         self._bank_ok[stage] = True
-        self.last_film = r
-        return r
 
     def accepted_field(self) -> np.ndarray:
         """The pressure field (Pa, nodes of the finest grid) at the accepted state: stage 0's

@@ -64,6 +64,17 @@ class InertialDynamics(DynamicsMode):
         self.predicted_stages = 0
         self.reuse_failures = 0
 
+    @classmethod
+    def create(cls, cfg, loading, solver, hip):
+        """Elastic surfaces (a deformation model other than "none") with film.squeeze = true:
+        the transient-EHL variant (hipmj.dynamics.inertial_ehl, a backward-Euler film step
+        from the last accepted state at every stage); without the squeeze term the steady
+        EHL film at every stage (this class)."""
+        if cls is InertialDynamics and solver.elastic and cfg.film.squeeze:
+            from .inertial_ehl import InertialElasticDynamics
+            return InertialElasticDynamics(cfg, loading, solver, hip)
+        return cls(cfg, loading, solver, hip)
+
     def atol(self):
         i = self.cfg.integrator
         return np.array([i.atol_position_m] * 3 + [i.atol_velocity_mps] * 3)

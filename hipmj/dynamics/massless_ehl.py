@@ -130,15 +130,10 @@ class MasslessElasticDynamics(MasslessDynamics):
         self.record_accepted(t, e, self._v_acc, r, load)
 
     def _result(self, t, e, v, omega, p):
-        """The FilmResult of pressure p (Pa) at state (e, v, omega): the film refilled with
-        w = K p, the velocity model's surface velocities, the film integrals."""
-        s = self.solver
-        n0 = self.step_solver.n0
-        s.p[:n0] = p
-        s.set_state(e, v, omega)
-        self.step_solver.op.apply(0, self._deformation_load(s.p[:n0]), s.film.w[:n0])
-        s.fill_film_and_velocities()
-        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.elastic_floor_m, 0.0)
+        """The FilmResult of pressure p (Pa) at state (e, v, omega) (TransientFilmStep.film_result
+        with the surfaces deformed by `_deformation_load`)."""
+        T = self.step_solver
+        return T.film_result(e, v, omega, p, self._deformation_load(p))
 
     def _write_model(self, t, e, v, r, load, omega):
         hip = self.hip

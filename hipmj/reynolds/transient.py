@@ -44,6 +44,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SolverError
+from ..film import FilmState
 from . import kernels as K
 
 __all__ = ["TransientFilmStep", "StepSolveError"]
@@ -553,3 +554,19 @@ class TransientFilmStep:
     def pressure_force(self, p):
         """Pressure force on the head (N, grid frame) of the finest-level field p (Eq. 16)."""
         return self.force_weights.T @ p
+
+    def film_result(self, e, v, omega, p, load=None):
+        """The FilmResult of the finest-level pressure p (Pa) at the state (e m, v m/s, omega
+        rad/s; grid frame): the workspace's pressure set to p, the film refilled with w = K load
+        (load: the pressure the surfaces deform under, Pa, default p; the mixed step's p + p_a),
+        the velocity model's surface velocities, the film integrals (forces, friction, hmin,
+        FilmRupture where the film reaches the floor without a contact model). Shared by the
+        dynamics modes that step the film with this class (hipmj.dynamics.massless_ehl,
+        hipmj.dynamics.inertial_ehl); the result's arrays are views of the workspace."""
+        s = self.s
+        n0 = self.n0
+        s.p[:n0] = p
+        s.set_state(e, v, omega)
+        self.op.apply(0, s.p[:n0] if load is None else load, s.film.w[:n0])
+        s.fill_film_and_velocities()
+        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.elastic_floor_m, 0.0)
