@@ -1,7 +1,7 @@
 """Elastic surfaces in the walking simulation (issue 13, item 2): the inertial mode without the
-squeeze term solves the steady EHL film at every Cash-Karp stage; the inertial mode with the
-squeeze term is refused with elastic surfaces (the massless mode's transient EHL:
-tests/test_transient_ehl.py)."""
+squeeze term solves the steady EHL film at every Cash-Karp stage; with the squeeze term it
+steps the whole film's rate (tests/test_inertial_ehl.py), as the massless mode does
+(tests/test_transient_ehl.py)."""
 import math
 
 import numpy as np
@@ -40,10 +40,11 @@ def test_inertial_elastic_head_stays_at_the_steady_ehl_balance():
     assert rec["hmin_m"] == pytest.approx(eq.film.hmin_m, rel=1e-3)
 
 
-def test_inertial_squeeze_with_elastic_surfaces_is_refused_before_any_work():
-    """Only the massless mode computes the deformation rate (hipmj.dynamics.massless_ehl)."""
-    cfg = load_config(overrides=BASE + ("dynamics.mode='inertial'", "film.squeeze=true"))
-    with pytest.raises(ConfigError, match="film.squeeze.*dw/dt.*massless"):
+def test_inertial_squeeze_with_elastic_surfaces_refuses_contact_models_before_any_work():
+    """The inertial film step with the deformation rate (hipmj.dynamics.inertial_ehl) carries
+    no asperities: a contact model there is refused by simulate.prepare, naming the field."""
+    cfg = load_config(overrides=BASE + ("dynamics.mode='inertial'", "film.squeeze=true", "contact.model='asperity'"))
+    with pytest.raises(ConfigError, match="contact.model.*inertial.*film.squeeze = true"):
         prepare(cfg)
 
 
