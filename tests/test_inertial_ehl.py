@@ -58,7 +58,7 @@ def test_released_at_the_steady_balance_the_head_stays_there(eq):
     the steady film solves every stage's film step (its squeeze term vanishes when h does not
     change), so the only drift is the balance's own residual (rtol 1e-6 of the load) over the
     film's stiffness k ~ |F| / (hmin + max w) ~ 2e8 N/m: ~5e-15 m; asserted to 1e-12 m (1e-3
-    of the 1 nm position tolerance), measured 2e-13 m over 0.1 ms."""
+    of the 1 nm position tolerance), measured 6e-14 m over 0.1 ms (16 steps, 97 film steps)."""
     out = _run(eq.e_m, 1e-4)
     drift = float(np.linalg.norm(out.records["e_m"] - eq.e_m, axis=1).max())
     assert drift < 1e-12, drift
@@ -78,17 +78,18 @@ def off_balance(eq):
 
 def test_step_size_convergence(eq, off_balance):
     """The change of e(t_end) between successive halvings of the step shrinks: observed order
-    log2(d1 / d2) > 1 (the method is first order in the deformation rate; measured ~2.5 at
-    0.2 ms), and the film minimum agrees across the steps to 1e-3 nm."""
+    log2(d1 / d2) > 1.5 (the stages' deformation rate is a backward difference from the last
+    accepted state; measured d1 = 0.118 nm, d2 = 0.033 nm, order 1.85 here, and 2.5 over 0.2 ms),
+    and the film minimum agrees across the steps to 1e-4 nm (measured 2e-15 m)."""
     e = {c: off_balance[c].e_final_m for c in off_balance}
     d1 = float(np.linalg.norm(e[0.2] - e[0.1]))
     d2 = float(np.linalg.norm(e[0.1] - e[0.05]))
     order = math.log2(d1 / d2)
-    assert order > 1.0, (d1, d2, order)
+    assert order > 1.5, (d1, d2, order)
     # the head has moved by far more than the step error
     assert float(np.linalg.norm(e[0.05] - off_balance[0.05].records["e_m"][0])) > 5 * d1
     h = [off_balance[c].records["hmin_m"][-1] for c in off_balance]
-    assert max(h) - min(h) < 1e-12, h
+    assert max(h) - min(h) < 1e-13, h
     # the steps halve with the cap
     hs = {c: float(np.median(np.diff(off_balance[c].records["time_s"]))) for c in off_balance}
     assert hs[0.2] / hs[0.1] == pytest.approx(2.0, rel=0.05) and hs[0.1] / hs[0.05] == pytest.approx(2.0, rel=0.05)
@@ -97,7 +98,8 @@ def test_step_size_convergence(eq, off_balance):
 def test_warm_starts_do_not_change_the_run(eq, off_balance):
     """integrator.warm_start false (every stage's film step starts from the reference field
     p_ref) against true (each stage's own last field, extrapolated): the same run to the
-    film step's tolerance (1e-7 of its right-hand side's norm): e within 1e-12 m."""
+    film step's tolerance (1e-7 of its right-hand side's norm): e within 1e-12 m (measured
+    2e-17 m: the same active sets; the warm starts save 6 % of the CG iterations)."""
     ref = off_balance[0.2]
     cold = _run(eq.e_m + 5e-9 * A, 1e-4, "integrator.step_cap=0.2", "integrator.warm_start=false")
     assert cold.steps == ref.steps
