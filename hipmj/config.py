@@ -293,7 +293,9 @@ class Integrator:
     larger of |F| and the load) is rejected and retried, and the next 20 steps solve the film
     at every stage (40, 80, ... up to 5120 after misses in quick succession). reuse_rtol 3e-4:
     near equilibrium at heel strike the window's highest pressure then stays within 0.7 % of
-    a run without reuse (1e-3: 2.1 %, for 5 % more speed; scripts/bench_gait.py)."""
+    a run without reuse (1e-3: 2.1 %, for 5 % more speed; scripts/bench_gait.py). Not on
+    elastic surfaces with film.squeeze = true (hipmj.dynamics.inertial_ehl: every stage solves
+    its film step, whose force depends on the stage time through dt)."""
     atol_position_m: float = 1e-9
     atol_velocity_mps: float = 1e-4
     rtol: float = 0.0
