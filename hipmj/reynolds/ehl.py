@@ -37,12 +37,21 @@ import numpy as np
 from . import kernels as K
 
 #: sweeps before / after the coarse-grid correction on the coarse levels (the finest level
-#: uses SolverOptions.pre_sweeps / post_sweeps, 2 / 1 by default). 2 / 1 on every level
-#: stalls on the coupled problem (0.1-0.7 per cycle at 32 and 64, mom, 0.5 Pa s, 2-2.5 kN);
-#: 3 / 2 on the coarse levels: 0.05-0.09 per cycle at 64-256 (3 / 2 also on the finest:
-#: 0.053, 0.068, 0.086 at 64, 128, 256 for 20-30 % more finest-level applies)
-PRE_SWEEPS = 3
-POST_SWEEPS = 2
+#: uses SolverOptions.pre_sweeps / post_sweeps, 2 / 1 by default). With one V-cycle on the
+#: finest level's coarse problem, 2 / 1 on every level stalls on the coupled problem (0.1-0.7
+#: per cycle at 32 and 64, mom, 0.5 Pa s, 2-2.5 kN) and 3 / 2 on the coarse levels gives
+#: 0.054, 0.19, 0.27 per cycle at 64, 128, 256 (0.5 Pa s, c - 0.5 um): the factor degrades
+#: with N. With TOP_VISITS = 2, 2 / 1 on the coarse levels: 0.046, 0.056, 0.066, 5 cycles on
+#: all three grids (issue 12, docs/validation_ehl.md)
+PRE_SWEEPS = 2
+POST_SWEEPS = 1
+#: V-cycles on the coarse problem of the finest level per cycle (the levels below: one): the
+#: level below the finest solves its FAS problem (tau_H with the coarse deformation K_H)
+#: better than one V-cycle does, which is what held the factor per cycle with N. Measured
+#: (mom, 0.5 Pa s, c - 0.5 um, 2 / 1 coarse sweeps): 2 visits 0.046 / 0.056 / 0.066 at
+#: 64 / 128 / 256, 5 cycles each; an F-cycle: 0.045 / 0.051 / 0.060 for 50-100 % more coarse
+#: applies; 2 visits with 1 / 1 on the finest level: 0.13 per cycle, 8 cycles at 64
+TOP_VISITS = 2
 #: sweeps on the coarsest level (at most; SolverOptions.coarse_sweeps, 20 by default, is the
 #: rigid solver's). Each is an operator apply, a film refill and a re-assembly of a 5 x 5
 #: level, ~40 % of the sweeps of a solve at 20. Measured (mom, 0.5 Pa s, 1.5 rad/s, e = c +
@@ -262,30 +271,37 @@ class EHLCycle:
 
     # ----------------------------------------------------------------- the cycle
     def cycle(self, top):
-        """One nonlinear FAS V-cycle from level `top`."""
+        """One nonlinear FAS cycle from level `top`: TOP_VISITS V-cycles on the coarse
+        problem of level `top`, one V-cycle on the coarse problems below."""
+        self._visit(top, TOP_VISITS)
+
+    def _visit(self, l, visits):
+        """The FAS cycle from level l: pre-relaxation, the coarse problem (R p_h and tau_H,
+        built once), `visits` V-cycles on it, the correction p_h += P(p_H - R p_h), the
+        post-relaxation. The coarsest level: COARSEST_SWEEPS sweeps."""
         s = self.s
         g = s.grid
-        opt = s.options
         L = g.levels
-        for l in range(top, L - 1):
-            self.relax(l, self._pre(l), False)
-            self.residual(l)
-            oF, oC = int(g.node_offset[l]), int(g.node_offset[l + 1])
-            niC, njC = int(g.ni[l + 1]), int(g.nj[l + 1])
-            K.inject(oF, int(g.nj[l]), oC, niC, njC, s.p)
-            self.fresh[l + 1] = False
-            self.tau[oC:oC + niC * njC] = 0.0
-            self.refresh(l + 1)    # N_H at the injected pressure: coefficients and f0_H there
-            K.restrict_fas(oF, int(g.ni[l]), int(g.nj[l]), oC, niC, njC, s.p, s.r, s.aE, s.aW, s.aN,
-                           s.aS, s.f, s.pold, self.cav)
-            # tau_H = N_H(R p_h) + R r_h = f_H - f0_H(R p_h)
-            np.subtract(s.f[oC:oC + niC * njC], s.f0[oC:oC + niC * njC], out=self.tau[oC:oC + niC * njC])
-        self.relax(L - 1, self._coarsest() if L > 1 else PRE_SWEEPS + POST_SWEEPS, False)
-        for l in range(L - 2, top - 1, -1):
-            K.prolong_correct(int(g.node_offset[l + 1]), int(g.ni[l + 1]), int(g.nj[l + 1]),
-                              int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l]), s.p, s.pold, self.cav, False)
-            self.fresh[l] = False
-            self.relax(l, self._post(l), True)
+        if l == L - 1:
+            self.relax(L - 1, self._coarsest() if L > 1 else PRE_SWEEPS + POST_SWEEPS, False)
+            return
+        self.relax(l, self._pre(l), False)
+        self.residual(l)
+        oF, oC = int(g.node_offset[l]), int(g.node_offset[l + 1])
+        niC, njC = int(g.ni[l + 1]), int(g.nj[l + 1])
+        K.inject(oF, int(g.nj[l]), oC, niC, njC, s.p)
+        self.fresh[l + 1] = False
+        self.tau[oC:oC + niC * njC] = 0.0
+        self.refresh(l + 1)    # N_H at the injected pressure: coefficients and f0_H there
+        K.restrict_fas(oF, int(g.ni[l]), int(g.nj[l]), oC, niC, njC, s.p, s.r, s.aE, s.aW, s.aN,
+                       s.aS, s.f, s.pold, self.cav)
+        # tau_H = N_H(R p_h) + R r_h = f_H - f0_H(R p_h)
+        np.subtract(s.f[oC:oC + niC * njC], s.f0[oC:oC + niC * njC], out=self.tau[oC:oC + niC * njC])
+        for _ in range(visits if l + 1 < L - 1 else 1):
+            self._visit(l + 1, 1)
+        K.prolong_correct(oC, niC, njC, oF, int(g.ni[l]), int(g.nj[l]), s.p, s.pold, self.cav, False)
+        self.fresh[l] = False
+        self.relax(l, self._post(l), True)
 
     def solve(self, e, v, fmg, tol, max_cycles, history, hfloor):
         """Solve the coupled finest-level problem to relative residual `tol` (2-norm of the
