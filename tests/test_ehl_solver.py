@@ -165,6 +165,20 @@ def test_convergence_factor_per_v_cycle_metal_on_metal_2kN(n, bound):
     assert r2.cycles <= 8 and (h2[-1] / h2[0]) ** (1 / max(r2.cycles - 1, 1)) < bound
 
 
+@pytest.mark.parametrize("n", [64, 128])
+def test_convergence_factor_per_cycle_holds_with_the_grid(n):
+    """CoCrMo on CoCrMo, 0.5 Pa s, 1.5 rad/s, the head 0.5 um inside the rigid clearance
+    (about 0.79 kN): with two V-cycles on the finest level's coarse problem (ehl.TOP_VISITS)
+    the factor per cycle stays below 0.1 from 64 to 128 (measured 0.046, 0.056; one V-cycle
+    with 3 / 2 coarse sweeps: 0.054, 0.19) and the cold solve takes 5 cycles on both grids."""
+    s = FilmSolver(GEO, Fluid(mu_Pas=0.5), GridSpec(n, n), SolverOptions(), deformation=half_space())
+    r = s.solve(FilmState.of((GEO.c_m - 0.5e-6) * A, omega_radps=OMEGA), warm=False)
+    h = s.residual_history
+    assert r.residual < 1e-8 and r.cycles <= 6
+    assert (h[-1] / h[0]) ** (1 / (r.cycles - 1)) < 0.1
+    assert 780 < np.linalg.norm(r.force_N) < 805     # measured 792.4 (64), 792.3 (128)
+
+
 def test_equilibrium_with_elastic_surfaces_balances_2kN():
     """Steady load balance at 2 kN along the apex, metal on metal: the head sits beyond the
     rigid clearance by about the elastic approach, the film carries the load."""

@@ -12,6 +12,9 @@ and its coefficients and native right-hand side f0_l re-assembled (one operator 
 level per sweep). The coarse right-hand side is tau_H = N_H(R p_h) + R r_h, r_h the fine
 complementarity residual restricted with the truncation at the cavitated set as in the
 rigid solver; the correction is p_h += P(p_H - R p_h) outside the cavitated set.
+The cycle: TOP_VISITS (2) V-cycles on the coarse problem of the finest level, one on
+those below, 2 / 1 sweeps on the coarse levels; one V-cycle everywhere lets the factor per
+cycle degrade with N (0.054, 0.19, 0.27 at 64, 128, 256; two: 0.046, 0.056, 0.066).
 
 Relaxation: projected line Gauss-Seidel along phi in which the wedge term's dependence on
 the pressures of the line being solved is Newton-linearised with the self-influence
