@@ -60,7 +60,10 @@ TOP_VISITS = 2
 #: level, ~40 % of the sweeps of a solve at 20. Measured (mom, 0.5 Pa s, 1.5 rad/s, e = c +
 #: 2 um / c - 0.5 um): the factor per cycle and the cycles are those of 20 sweeps at 6
 #: (0.052 / 0.054 at 64, 0.076 / 0.193 at 128), 369 -> 229 applies per cold solve at 64.
-COARSEST_SWEEPS = 6
+#: With TOP_VISITS = 2 (the coarsest level visited twice per cycle): 3 sweeps keep the
+#: factor and the cycles of 6 to 3 digits at 64, 128, 256 (0.5 and 0.0025 Pa s, c - 0.5 um;
+#: 0.5 Pa s, c + 2 um), 401 -> 341 applies per cold solve at 128
+COARSEST_SWEEPS = 3
 #: under-relaxation of the line updates on the coarse levels: with full updates the coarse
 #: relaxation of the stiff coupled problem diverges (residual x30 in 20 sweeps at 32 x 32,
 #: 2.5 kN, mom); 0.5 converges there and keeps the V-cycle at 0.05 per cycle at 64
