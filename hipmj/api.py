@@ -111,13 +111,16 @@ def compare(cfg: RunConfig | None = None, out=None, *, models=None, until: float
 
 
 def solve_film(e_m, v_mps=(0.0, 0.0, 0.0), omega_radps=(0.0, 0.0, 0.0), cfg: RunConfig | None = None,
-               squeeze: bool | None = None):
+               squeeze: bool | None = None, method: str = "auto"):
     """One cold film solve at eccentricity e (m), head-centre velocity v (m/s) and angular
     velocity omega (rad/s), grid frame, with the geometry, fluid, grid, solver options,
     velocity model, contact model and bearing surfaces (rigid, or elastic: the coupled EHL
     solve of `hipmj film`) of `cfg` (default: `load_config()`); `squeeze`
-    overrides film.squeeze. Returns a `hipmj.film.FilmResult` (force_N, friction_N,
-    friction_torque_Nm, hmin_m, pmax_Pa, pressure_Pa, ...; its own copy of the field)."""
+    overrides film.squeeze. Elastic surfaces: `method` (hipmj.film.STEADY_METHODS) "auto"
+    takes the FAS solve and, where it fails, the pseudo-transient continuation
+    (FilmSolver.solve_steady); "fas" or "continuation" only that one. Returns a
+    `hipmj.film.FilmResult` (force_N, friction_N, friction_torque_Nm, hmin_m, pmax_Pa,
+    pressure_Pa, method: which produced the film, ...; its own copy of the field)."""
     from .film import FilmSolver, FilmState
     from .reynolds.modifiers import flow_factor_model
     cfg = load_config() if cfg is None else cfg
@@ -128,7 +131,7 @@ def solve_film(e_m, v_mps=(0.0, 0.0, 0.0), omega_radps=(0.0, 0.0, 0.0), cfg: Run
     else:
         solver = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, sq, cfg.contact,
                             flow_factors=flow_factor_model(cfg))
-    return solver.solve(FilmState.of(e_m, v_mps, omega_radps), warm=False).copy()
+    return solver.solve_steady(FilmState.of(e_m, v_mps, omega_radps), method).copy()
 
 
 #: a steady load above this (N) is refused (gait tables: hipmj.gait.MAX_PEAK_FORCE_N)

@@ -147,10 +147,13 @@ def cmd_film(args) -> int:
                           "give an eccentricity in um with |e| < c, e.g. --e 0,27,0")
     solver = film_solver(cfg, args.squeeze)
     state = FilmState.of(args.e * 1e-6, args.v, args.omega)
-    solver.solve(state, warm=False)  # compile and warm numba, then time a cold solve
     t = time.perf_counter()
-    r = solver.solve(state, warm=False)
+    r = solver.solve_steady(state, args.method)
     wall = time.perf_counter() - t
+    if r.method != "continuation":   # compile and warm numba, then time a cold solve (the continuation: once)
+        t = time.perf_counter()
+        r = solver.solve_steady(state, r.method if solver.elastic else "auto")
+        wall = time.perf_counter() - t
     velocity_model = cfg.film.velocity_model
     ela = film_outputs(cfg, solver, r, args.e * 1e-6, args.omega)
     out = {
@@ -163,7 +166,7 @@ def cmd_film(args) -> int:
         "hmin_um": r.hmin_m * 1e6, "hmin_at_deg": [np.rad2deg(r.hmin_theta_rad), np.rad2deg(r.hmin_phi_rad)],
         "pmax_MPa": r.pmax_Pa / 1e6, "pmax_at_deg": [np.rad2deg(r.pmax_theta_rad), np.rad2deg(r.pmax_phi_rad)],
         "cavitated_fraction": r.cavitated_fraction, "solver_cycles": r.cycles, "residual": r.residual,
-        "work_units": r.work_units, "wall_s": wall,
+        "work_units": r.work_units, "wall_s": wall, "film_method": r.method,
     }
     out.update({k: v for k, v in ela.items() if k not in out})
     if args.json:
@@ -185,6 +188,7 @@ def cmd_film(args) -> int:
             ("max deformation (um)", f"{ela['max_deformation_um']:.4g}"),
             ("Moes M, L", "n/a (rigid)" if ela["moes_M"] is None else f"{ela['moes_M']:.4g}, {ela['moes_L']:.4g}"),
             ("cavitated share of the cup", f"{r.cavitated_fraction:.3f}"),
+            ("film method", r.method + (" (cycles: pseudo-time steps)" if r.method == "continuation" else "")),
             ("solver cycles / residual", f"{r.cycles} / {r.residual:.2e}"), ("wall time (s)", f"{wall:.4f}")]
     if "asperity_load_N" in ela:   # contact.model = "greenwood-tripp"
         rows[-2:-2] = [("lambda = hmin / sigma", f"{ela['lambda']:.4g}"),
@@ -282,6 +286,7 @@ def cmd_compare(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .config import INITIAL_MODES, FilmOptions, dynamics_modes
+    from .film import STEADY_METHODS
     from .velocity import VELOCITY_MODELS
     DYNAMICS_MODES = dynamics_modes()
     ap = argparse.ArgumentParser(prog="hipmj", description="Fluid-film lubrication of total hip replacements")
@@ -299,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--m", type=int, default=None, help="phi intervals (default: = n)")
     p.add_argument("--beta", type=float, default=None, help="phi range start, deg (default: grid.beta_deg, 45)")
     p.add_argument("--squeeze", action="store_true", help="include the squeeze term dh/dt")
+    p.add_argument("--method", default="auto", choices=Names(STEADY_METHODS),
+                   help="elastic surfaces: " + _names_help("steady film method", STEADY_METHODS)
+                   + " (auto: FAS, the pseudo-transient continuation where FAS fails; JSON film_method)")
     p.add_argument("--Rc", type=float, default=None, help="cup radius, m (default: geometry.Rc_m)")
     p.add_argument("--c", type=float, default=None, help="radial clearance, m (default: geometry.c_m)")
     p.add_argument("--mu", type=float, default=None, help="viscosity, Pa s (default: fluid.mu_Pas)")

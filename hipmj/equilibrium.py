@@ -41,11 +41,10 @@ from .newton import DampedNewton, NewtonFailure, NewtonResult
 CONTINUATION_MOES_M = 40.0
 #: the balance methods on elastic surfaces (rigid surfaces: always the Newton)
 METHODS = ("auto", "newton", "continuation")
-#: the continuation starts from the Hertz pressure with the film minimum at this multiple of
-#: Jin, Dowson & Fisher's hmin (measured, mom, 0.01 Pa s, 500 N, 64 x 64: from 1x the film
-#: closes at the outlet node on the way and the continuation gives up; from 3x and 10x it
-#: reaches the same film, hmin 25.29 nm)
-START_FILM_FACTOR = 3.0
+#: the continuation starts from the Hertz pressure with the film minimum at START_FILM_FACTOR
+#: times Jin, Dowson & Fisher's hmin (hipmj.reynolds.pseudo_transient, shared with the film at a
+#: given head position)
+from .reynolds.pseudo_transient import START_FILM_FACTOR  # noqa: E402
 
 
 def contact_reach_m(cfg) -> float:
@@ -194,7 +193,8 @@ def continuation_equilibrium(solver: FilmSolver, load_N, omega_radps, rtol: floa
         raise EquilibriumError(f"no equilibrium found: {ex}") from None
     state = FilmState(res.e_m, np.zeros(3), omega)
     try:
-        film = solver.result_of_fields(state, res.steps, res.residual, 0.0, solver.elastic_floor_m, t0)
+        film = solver.result_of_fields(state, res.steps, res.residual, 0.0, solver.elastic_floor_m, t0,
+                                       "continuation")
     except FilmRupture as ex:
         raise EquilibriumError(f"no equilibrium found: {ex}") from None
     solver.has_solution = True

@@ -69,6 +69,9 @@ class FilmResult:
     film_floored: bool = False             # elastic: the converged film touches the iteration floor (dry contact)
     deformation_applies: int = 0           # elastic: deformation-operator applies (all levels)
     deformation_work_units: float = 0.0    # elastic: those applies in finest-level node units
+    method: str = "multigrid"              # what produced the film (FILM_METHODS): "multigrid" (rigid surfaces),
+                                           # "fas" (the coupled EHL multigrid) or "continuation" (the
+                                           # pseudo-transient continuation: cycles = its pseudo-time steps)
 
     @property
     def total_N(self) -> np.ndarray:
@@ -101,6 +104,12 @@ PIEZO_CYCLES_PER_PASS = 1
 #: (diverged: on rigid surfaces a Barus film exists only while alpha times the isoviscous
 #: peak pressure is below 1, the reduced-pressure transform)
 PIEZO_MAX_RATIO = 1e30
+#: the methods of the steady film (FilmResult.method): the rigid multigrid, the coupled EHL
+#: FAS multigrid (hipmj.reynolds.ehl), the pseudo-transient continuation (hipmj.reynolds.pseudo_transient)
+FILM_METHODS = ("multigrid", "fas", "continuation")
+#: FilmSolver.solve_steady's choices on elastic surfaces: "auto" (FAS, the continuation where
+#: FAS fails), "fas", "continuation"
+STEADY_METHODS = ("auto", "fas", "continuation")
 #: SolverOptions.smoother -> the `line` mode argument of kernels.smooth (the smoother registry)
 from .reynolds.smoothers import SMOOTHERS as SMOOTHER_MODES  # noqa: E402
 
@@ -446,11 +455,17 @@ class FilmSolver:
         return self.result_of_fields(state, cycles, rel, work, hfloor, t0)
 
     def result_of_fields(self, state: FilmState, cycles: int, rel: float, work: float, hfloor: float,
-                         t0: float) -> FilmResult:
+                         t0: float, method: str | None = None) -> FilmResult:
         """The FilmResult of the workspace's finest pressure and film field at `state`
         (forces and friction, Eqs. 16-22, hmin, pmax, contact and asperity integrals);
         the surfaces deform: hmin over the field, FilmRupture where the film reaches the
-        floor without a contact model. t0: perf_counter at the solve's start."""
+        floor without a contact model. t0: perf_counter at the solve's start. method: the
+        FilmResult.method (one of FILM_METHODS; default the solver's multigrid, "multigrid"
+        rigid or "fas" elastic)."""
+        if method is None:
+            method = "multigrid" if self._ehl is None else "fas"
+        elif method not in FILM_METHODS:
+            raise ValueError(f"method must be one of {FILM_METHODS}, got {method!r}")
         g, fl, ehl = self.grid, self.film, self._ehl
         Rc, c, mu = self.geometry.Rc_m, self.geometry.c_m, self.fluid.mu_Pas
         e = self._e
@@ -506,7 +521,53 @@ class FilmSolver:
             contact_friction_torque_Nm=ao[10:13].copy(),
             deformation_m=wfield, max_deformation_m=wmax, film_m=fl.level("h_node"), film_floored=bool(floored),
             deformation_applies=0 if ehl is None else int(ehl.applies),
-            deformation_work_units=0.0 if ehl is None else float(ehl.apply_work))
+            deformation_work_units=0.0 if ehl is None else float(ehl.apply_work), method=method)
+
+    def solve_steady(self, state: FilmState, method: str = "auto", tol: float | None = None) -> FilmResult:
+        """The steady film at `state` from a cold start (`hipmj film`, hipmj.solve_film).
+        Rigid surfaces: the multigrid solve (`solve`). Elastic surfaces, `method` one of
+        STEADY_METHODS: "fas", the coupled EHL multigrid (`solve`); "continuation", the
+        pseudo-transient continuation at the fixed head position (hipmj.reynolds.
+        pseudo_transient.film_at: no head-centre velocity, no contact model); "auto", FAS and,
+        where it fails to converge or diverges (SolverError: Venner's epsilon << 1, synovial
+        viscosity or slow rotation, Moes' M of hundreds), the continuation where it applies.
+        FilmResult.method says which produced the film; the continuation's `cycles` are its
+        pseudo-time steps and its `residual` the steady residual (EHLCycle.steady_residual)
+        it reached: solver tolerance, or up to pseudo_transient.STALL_TOL where it stalls.
+        Raises SolverError (FilmRupture where the film closes)."""
+        if method not in STEADY_METHODS:
+            raise ValueError(f"method must be one of {STEADY_METHODS}, got {method!r}")
+        if self._ehl is None and method == "continuation":
+            raise ValueError("the pseudo-transient continuation is for elastic surfaces (bearing.deformation_model)")
+        if self._ehl is None or method == "fas":
+            return self.solve(state, warm=False, tol=tol)
+        if method == "auto":
+            can = not np.any(np.asarray(state.v_mps, float)) and self.contact.model == "none"
+            try:
+                return self.solve(state, warm=False, tol=tol)
+            except SolverError as ex:   # not FilmRupture: a converged film on the floor is dry contact
+                if not can:
+                    raise
+                fas_failure = ex
+        else:
+            fas_failure = None
+        from .reynolds.pseudo_transient import ContinuationError, film_at
+        t0 = time.perf_counter()
+        self._e[:] = state.e_m
+        self._v[:] = state.v_mps
+        self._w[:] = state.omega_radps
+        self.has_solution = False
+        try:
+            res = film_at(self, state, tol)
+        except ContinuationError as ex:
+            if fas_failure is None:
+                raise
+            raise SolverError(f"{fas_failure}; the pseudo-transient continuation also failed: {ex}",
+                              cycles=fas_failure.cycles, residual=fas_failure.residual) from None
+        r = self.result_of_fields(state, res.steps, res.residual, 0.0, self.elastic_floor_m, t0, "continuation")
+        self.last_status = (0, res.steps, res.residual)
+        self.has_solution = True
+        return r
 
 
 

@@ -51,7 +51,19 @@ import numpy as np
 from ..errors import FilmRupture, SolverError
 from .transient import TransientFilmStep
 
-__all__ = ["PseudoTransient", "ContinuationError", "ContinuationResult", "hertz_start", "film_guess_m", "moes_M", "contact_groups"]
+__all__ = ["PseudoTransient", "ContinuationError", "ContinuationResult", "hertz_start", "hertz_start_at",
+           "film_at", "film_guess_m", "moes_M", "contact_groups", "START_FILM_FACTOR"]
+
+#: the continuation starts from the Hertz pressure with the film minimum at this multiple of
+#: Jin, Dowson & Fisher's hmin (the balance, hipmj.equilibrium, and the film at a given head
+#: position, `film_at`; measured, mom, 0.01 Pa s, 500 N, 64 x 64: from 1x the film closes at
+#: the outlet node on the way and the continuation gives up; from 3x and 10x it reaches the
+#: same film, hmin 25.29 nm)
+START_FILM_FACTOR = 3.0
+#: hertz_start_at: the bracket of the load (N) searched for the Hertz start at a given head
+#: position, and the relative width of the bracket where the bisection stops
+START_LOAD_RANGE_N = (1e-3, 1e6)
+START_LOAD_RTOL = 1e-3
 
 #: first pseudo-time step (s): small against the squeeze-film time of a deformed contact
 #: (~1e2 s for metal-on-metal at 0.5 Pa s, ~0.5 s at 0.0025 Pa s), large against nothing
@@ -138,32 +150,101 @@ def moes_M(solver, load_N, omega_radps) -> float | None:
     return moes_parameters(Wn, R, Es, solver.fluid.mu_Pas, u).M
 
 
+def _hertz_field(solver, T, Wn, u):
+    """(p (Pa), w (m)) at the finest nodes: the Hertz pressure of the load Wn (N) about the
+    unit vector u on the deformation operator's E* (zero without one) and its deformation."""
+    from ..elastic.formulas import equivalent_radius, hertz_contact
+    c, Rc = solver.geometry.c_m, solver.geometry.Rc_m
+    p = np.zeros(T.n0)
+    w = np.zeros(T.n0)
+    Es = getattr(solver.deformation, "E_star_Pa", None)
+    if Es is not None:
+        hz = hertz_contact(Wn, equivalent_radius(Rc - c, Rc), float(Es))
+        chord = Rc * np.sqrt(np.maximum(0.0, 2.0 - 2.0 * (T.e_r @ u)))
+        p = hz.p0_Pa * np.sqrt(np.maximum(0.0, 1.0 - (chord / hz.a_m) ** 2)) * T.interior
+        solver.deformation.apply(0, p, w)
+    return p, w
+
+
+def _start_distance(solver, T, u, w, h_film_m):
+    """The head's distance s (m) along u where h = c + w - s (u . e_r) has its minimum h_film_m."""
+    cos_psi = T.e_r @ u
+    pos = cos_psi > 1e-3
+    return float(np.min((solver.geometry.c_m + w[pos] - h_film_m) / cos_psi[pos]))
+
+
 def hertz_start(solver, load_N, h_film_m: float):
     """(e (m), p (Pa, finest nodes)) to start from: the Hertz pressure of |load| about the
     load line on the deformation operator's E* (the chord from the load line as the radius;
     R = R1 R2 / (R2 - R1)), the head on the load line where the film h = c - e . e_r + K p
     has its minimum h_film_m (m); an operator without E* (e.g. the constrained column): p =
     0 and the rigid gap's minimum h_film_m."""
-    from ..elastic.formulas import equivalent_radius, hertz_contact
     T = TransientFilmStep(solver)
     W = np.asarray(load_N, float)
-    u = W / float(np.linalg.norm(W))
-    c, Rc = solver.geometry.c_m, solver.geometry.Rc_m
-    cos_psi = T.e_r @ u
-    p = np.zeros(T.n0)
-    Es = getattr(solver.deformation, "E_star_Pa", None)
-    if Es is not None:
-        hz = hertz_contact(float(np.linalg.norm(W)), equivalent_radius(Rc - c, Rc), float(Es))
-        chord = Rc * np.sqrt(np.maximum(0.0, 2.0 - 2.0 * cos_psi))
-        p = hz.p0_Pa * np.sqrt(np.maximum(0.0, 1.0 - (chord / hz.a_m) ** 2)) * T.interior
-        w = np.zeros(T.n0)
-        solver.deformation.apply(0, p, w)
-    else:
-        w = np.zeros(T.n0)
-    # h = c + w - s cos_psi >= h_film everywhere: s = min over cos_psi > 0 of (c + w - h_film) / cos_psi
-    pos = cos_psi > 1e-3
-    s = float(np.min((c + w[pos] - h_film_m) / cos_psi[pos]))
-    return s * u, p
+    Wn = float(np.linalg.norm(W))
+    u = W / Wn
+    p, w = _hertz_field(solver, T, Wn, u)
+    return _start_distance(solver, T, u, w, h_film_m) * u, p
+
+
+def hertz_start_at(solver, e_m, omega_radps, factor: float = START_FILM_FACTOR):
+    """(p (Pa, finest nodes), W (N)) to start the continuation at the given head position
+    e_m (m, grid frame; `film_at`): the Hertz start (`hertz_start`) of the load W along e
+    whose head position is e, i.e. the film minimum at `factor` times Jin, Dowson & Fisher's
+    hmin of W (`film_guess_m`), found by bisection on log W in START_LOAD_RANGE_N (the start's
+    |e| grows with W: the deformation grows, the film falls). W is the start's estimate of
+    the load the film at e carries (the Hertz load of the approach less the film). Where even
+    the smallest load puts the head beyond |e| (a thick film, |e| well inside the
+    clearance): p = 0, W = 0 (the rigid gap is open there)."""
+    e = np.asarray(e_m, float)
+    en = float(np.linalg.norm(e))
+    T = TransientFilmStep(solver)
+    n0 = T.n0
+    if en == 0.0:
+        return np.zeros(n0), 0.0
+    u = e / en
+
+    def distance(Wn):
+        p, w = _hertz_field(solver, T, Wn, u)
+        return _start_distance(solver, T, u, w, factor * film_guess_m(solver, Wn * u, omega_radps)), p
+
+    lo, hi = (math.log(x) for x in START_LOAD_RANGE_N)
+    s_lo, p_lo = distance(math.exp(lo))
+    if s_lo >= en:
+        if en < solver.geometry.c_m:
+            return np.zeros(n0), 0.0
+        raise ContinuationError(f"no Hertz start at |e| = {en * 1e6:.6g} um: the smallest load "
+                                f"{START_LOAD_RANGE_N[0]:g} N already puts the head at {s_lo * 1e6:.6g} um")
+    s_hi, p_hi = distance(math.exp(hi))
+    if s_hi < en:
+        raise ContinuationError(f"no Hertz start at |e| = {en * 1e6:.6g} um: {START_LOAD_RANGE_N[1]:g} N puts "
+                                f"the head only at {s_hi * 1e6:.6g} um")
+    while hi - lo > START_LOAD_RTOL:
+        mid = 0.5 * (lo + hi)
+        if distance(math.exp(mid))[0] < en:
+            lo = mid
+        else:
+            hi = mid
+    _, p = distance(math.exp(lo))   # the head at |e| sees the film above factor x hmin at this load
+    return p, math.exp(lo)
+
+
+def film_at(solver, state, tol: float | None = None, time_limit_s: float | None = None):
+    """The steady elastic film at the head position state.e_m (m, grid frame) and angular
+    velocity state.omega_radps (rad/s) by pseudo-transient continuation from
+    `hertz_start_at` (no head-centre velocity: the steady film; no contact model: the
+    continuation carries no asperity pressure). tol: the steady residual (default
+    solver.options.tol). Returns the ContinuationResult; the workspace then holds the film
+    (FilmSolver.result_of_fields). Raises ContinuationError."""
+    if np.any(np.asarray(state.v_mps, float) != 0.0):
+        raise ContinuationError("the pseudo-transient continuation solves the steady film: the head-centre "
+                                f"velocity must be zero (got {np.asarray(state.v_mps, float)} m/s)")
+    if solver.contact.model != "none":
+        raise ContinuationError("the pseudo-transient continuation carries no asperity pressure: "
+                                f"contact.model {solver.contact.model!r} needs the FAS solve")
+    tol = solver.options.tol if tol is None else float(tol)
+    p0, _ = hertz_start_at(solver, state.e_m, state.omega_radps)
+    return PseudoTransient(solver).run(state.e_m, state.omega_radps, p0, tol, time_limit_s=time_limit_s)
 
 
 class PseudoTransient:
