@@ -398,11 +398,13 @@ def test_film_cli_reports_the_elastic_keys(capsys):
     m = formulas.moes_parameters(np.linalg.norm(F), formulas.equivalent_radius(R1, 0.014), 230e9 / 1.82, 0.0025, u)
     assert out["moes_M"] == pytest.approx(m.M, rel=1e-9) and out["moes_L"] == 0.0
     assert out["max_deformation_um"] == 0.0 and 0.0 < out["contact_radius_mm"] < 14.0 * np.pi / 2
+    assert out["film_method"] == "multigrid"
     argv_el = ["film", "--n", "32", "--json", "--e", "0,27,0", "--omega", "0,0,2", "--set", 'bearing.material="mom"']
     assert main(argv_el) == 0
     el = json.loads(capsys.readouterr().out)
     assert el["deformation_model"] == "half-space" and el["max_deformation_um"] > 0.0
     assert el["central_film_um"] > 30.0 - 27.0 * n_c[1]
+    assert el["film_method"] == "fas"   # FAS converges here (the continuation only where it fails)
 
 
 def test_piezoviscosity_laws_and_config():

@@ -99,3 +99,73 @@ def test_slow_rotation_approaches_the_dry_contact():
     a_ehl = formulas.moment_radius(eq.film.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
     assert abs(eq.film.pmax_Pa / d.pmax_Pa - 1.0) < 0.05
     assert 1.0 < a_ehl / a_dry < 1.25
+
+
+# ---------------------------------------------------------------- the film at a given head position
+#: the synovial balance of mom, 500 N along the apex, 0.0025 Pa s, 1.5 rad/s on 64 x 64 (grid
+#: frame, m): steady_equilibrium ("auto": the continuation, M = 185) put the head here, with
+#: the film force (353.5106, -353.5915, 0) N and friction (0.0427, 0.0381, 0) N
+E_SYNOVIAL_64 = np.array([-22.255656017995424e-6, 21.666609330455874e-6, 0.0])
+
+
+def test_film_at_a_head_position_fas_and_continuation_agree():
+    """mom, 0.5 Pa s, e = 31 um along the apex (1 um past the clearance: the rigid gap is
+    closed, the deformation opens it), 1.5 rad/s, 32 x 32: FAS converges, and the continuation
+    at the same e from the Hertz start (hertz_start_at) reaches the same discrete film; both
+    stop at the steady residual 1e-8, so they agree to ~1e-7. Measured: force 3.8e-8 apart
+    (|F| 1612 N), max |dp| 1.2e-7 pmax, hmin 1e-7 apart (89 steps)."""
+    from hipmj.film import FilmState
+    s = _solver()
+    st = FilmState.of(31e-6 * A, (0, 0, 0), OMEGA)
+    fas = s.solve_steady(st, "fas").copy()
+    auto = s.solve_steady(st).copy()
+    pt = s.solve_steady(st, "continuation").copy()
+    assert (fas.method, auto.method, pt.method) == ("fas", "fas", "continuation")
+    assert pt.residual <= s.options.tol and fas.residual <= s.options.tol
+    assert np.linalg.norm(pt.force_N - fas.force_N) < 1e-6 * np.linalg.norm(fas.force_N)
+    assert np.abs(pt.pressure_Pa - fas.pressure_Pa).max() < 1e-5 * fas.pmax_Pa
+    assert abs(pt.hmin_m - fas.hmin_m) < 1e-5 * fas.hmin_m
+    assert np.array_equal(auto.pressure_Pa, fas.pressure_Pa)
+    assert 1000.0 < -fas.force_N @ A < 3000.0     # an elastic contact load, Hertz-sized
+
+
+def test_synovial_film_at_a_head_position_falls_back_to_the_continuation():
+    """`hipmj.solve_film` at synovial viscosity (mom, 0.0025 Pa s, 1.5 rad/s, 64 x 64, M =
+    185) at the head position of the synovial balance (E_SYNOVIAL_64): FAS diverges there
+    (residual 3e26 after 30 cycles), "auto" returns the continuation's film (method
+    "continuation"); its pressure is non-negative, satisfies the steady coupled
+    complementarity problem to the solver tolerance (re-evaluated on a fresh workspace:
+    EHLCycle.steady_residual with w = K p recomputed) and its force balances the load of the
+    equilibrium at that e: |F + friction + W| < 1e-5 |W| (measured 8e-8: the film force
+    4e-5 N from the balance's; the balance's own tolerance 1e-6). Measured: 463 steps, hmin
+    5.741 nm, pmax 37.18 MPa."""
+    import hipmj
+    from hipmj.errors import SolverError
+    from hipmj.film import FilmState
+    from hipmj.reynolds.pseudo_transient import PseudoTransient
+    cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'", "fluid.mu_Pas=0.0025"))
+    s = film_solver(cfg)
+    with pytest.raises(SolverError):
+        s.solve_steady(FilmState.of(E_SYNOVIAL_64, (0, 0, 0), OMEGA), "fas")
+    r = hipmj.solve_film(E_SYNOVIAL_64, (0, 0, 0), OMEGA, cfg=cfg)
+    assert r.method == "continuation"
+    assert r.residual <= cfg.solver.tol
+    assert r.pressure_Pa.min() >= 0.0 and r.hmin_m > 0.0
+    fresh = film_solver(cfg)
+    assert PseudoTransient(fresh).steady_residual(E_SYNOVIAL_64, OMEGA, r.pressure_Pa.ravel()) <= cfg.solver.tol * (1 + 1e-6)
+    W = 500.0 * A
+    assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-5 * 500.0
+
+
+@pytest.mark.slow
+def test_synovial_film_at_the_balance_carries_the_load(synovial):
+    """128 x 128: the film at the synovial balance's head position (FilmSolver.solve_steady,
+    "auto": FAS fails, the continuation from the Hertz start at that e, not from the
+    balance's film) carries the balanced load: |F + friction + W| < 1e-4 |W| (the balance's
+    film stalls at a steady residual up to STALL_TOL, so the two films agree to about that)."""
+    from hipmj.film import FilmState
+    cfg, s, W, eq = synovial
+    r = s.solve_steady(FilmState.of(eq.e_m, (0, 0, 0), OMEGA))
+    assert r.method == "continuation"
+    assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-4 * np.linalg.norm(W)
+    assert abs(r.hmin_m / eq.film.hmin_m - 1.0) < 0.05
