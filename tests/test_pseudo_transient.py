@@ -161,11 +161,13 @@ def test_synovial_film_at_a_head_position_falls_back_to_the_continuation():
 def test_synovial_film_at_the_balance_carries_the_load(synovial):
     """128 x 128: the film at the synovial balance's head position (FilmSolver.solve_steady,
     "auto": FAS fails, the continuation from the Hertz start at that e, not from the
-    balance's film) carries the balanced load: |F + friction + W| < 1e-4 |W| (the balance's
-    film stalls at a steady residual up to STALL_TOL, so the two films agree to about that)."""
+    balance's film) carries the balanced load: |F + friction + W| < 1e-5 |W| (both films at
+    the steady residual 1e-8, the balance at 1e-6 of the load). Measured: FAS diverges
+    (1.2e10 after 11 cycles), the continuation 207 steps (64 s with `hipmj film`), 9.6e-7 of
+    W, the film force 9.4e-6 N from the balance's, hmin 19.0754 nm (balance 19.0755 nm)."""
     from hipmj.film import FilmState
     cfg, s, W, eq = synovial
     r = s.solve_steady(FilmState.of(eq.e_m, (0, 0, 0), OMEGA))
     assert r.method == "continuation"
-    assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-4 * np.linalg.norm(W)
-    assert abs(r.hmin_m / eq.film.hmin_m - 1.0) < 0.05
+    assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-5 * np.linalg.norm(W)
+    assert abs(r.hmin_m / eq.film.hmin_m - 1.0) < 1e-3
