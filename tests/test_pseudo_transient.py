@@ -88,7 +88,7 @@ def test_slow_rotation_approaches_the_dry_contact():
     Measured: pmax 0.972, radius 1.18 of the dry contact (at 0.5 rad/s, FAS: 0.899 and 1.56)."""
     from hipmj.elastic import formulas
     from hipmj.elastic.contact import dry_contact
-    cfg = load_config(overrides=("bearing.material='mom'",))
+    cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'"))
     s = film_solver(cfg)
     W = 2000.0 * A
     omega = np.array([0.0, 0.0, 0.1])
