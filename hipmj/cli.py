@@ -148,7 +148,12 @@ def cmd_film(args) -> int:
     solver = film_solver(cfg, args.squeeze)
     state = FilmState.of(args.e * 1e-6, args.v, args.omega)
     t = time.perf_counter()
-    r = solver.solve_steady(state, args.method)
+    try:
+        r = solver.solve_steady(state, args.method)
+    except ConfigError as ex:
+        if ex.field != "method":
+            raise
+        raise ConfigError("--method", ex.problem, ex.fix) from None
     wall = time.perf_counter() - t
     if r.method != "continuation":   # compile and warm numba, then time a cold solve (the continuation: once)
         t = time.perf_counter()

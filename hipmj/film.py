@@ -536,9 +536,13 @@ class FilmSolver:
         it reached: solver tolerance, or up to pseudo_transient.STALL_TOL where it stalls.
         Raises SolverError (FilmRupture where the film closes)."""
         if method not in STEADY_METHODS:
-            raise ValueError(f"method must be one of {STEADY_METHODS}, got {method!r}")
+            raise ConfigError("method", f"unknown steady film method {method!r}", f"use one of {', '.join(STEADY_METHODS)}")
         if self._ehl is None and method == "continuation":
-            raise ValueError("the pseudo-transient continuation is for elastic surfaces (bearing.deformation_model)")
+            raise ConfigError("method", "the pseudo-transient continuation is for elastic surfaces; these are rigid",
+                              "use 'auto' (the multigrid), or a bearing with a deformation model")
+        if not all(math.isfinite(float(x)) for x in (*state.e_m, *state.v_mps, *state.omega_radps)):
+            raise ConfigError("state", f"non-finite state e={state.e_m}, v={state.v_mps}, omega={state.omega_radps}",
+                              "pass finite numbers")
         if self._ehl is None or method == "fas":
             return self.solve(state, warm=False, tol=tol)
         if method == "auto":

@@ -222,3 +222,11 @@ def test_run_until_must_be_after_start(in_tmp, no_work, capsys, until):
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("hipmj: error: --until: "), err
     assert not out.exists()
+
+
+def test_film_continuation_on_rigid_surfaces(capsys):
+    """--method continuation is for elastic surfaces: a ConfigError naming --method and the fix."""
+    rc = main(["film", "--n", "16", "--set", 'bearing.material="rigid"', "--method", "continuation"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("hipmj: error: --method: the pseudo-transient continuation is for elastic"), err
+    assert "(fix: " in err
