@@ -101,6 +101,28 @@ def test_slow_rotation_approaches_the_dry_contact():
     assert 1.0 < a_ehl / a_dry < 1.25
 
 
+def test_slower_rotation_is_closer_to_the_dry_contact():
+    """The case above at omega 0.05 rad/s (M = 178), 64 x 64, "auto" (the continuation from
+    the Hertz start): the peak pressure within 1.5 % of the dry contact on the same grid and
+    kernel and the second-moment radius within 15 % of the dry one, both closer than at
+    0.1 rad/s (5 %, 25 %: the inlet tail shrinks as omega -> 0). Measured: pmax 0.994,
+    radius 1.101 of the dry contact (0.1 rad/s: 0.972, 1.179; on 128 x 128 at 0.1 rad/s:
+    0.971, 1.183), 308 steps. hmin (13.4 nm against JDF 83 nm) is not resolved on this grid
+    (docs/validation_ehl.md, "Slow rotation towards the dry contact"): not asserted."""
+    from hipmj.elastic import formulas
+    from hipmj.elastic.contact import dry_contact
+    cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'"))
+    s = film_solver(cfg)
+    eq = steady_equilibrium(s, 2000.0 * A, np.array([0.0, 0.0, 0.05]))
+    assert eq.method == "continuation" and eq.relative_residual <= 1e-6
+    g = s.grid
+    d = dry_contact(g, cfg.geometry.Rc_m, cfg.geometry.c_m, cfg.bearing.reduced_modulus_Pa, 2000.0, A)
+    a_dry = formulas.moment_radius(d.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
+    a_ehl = formulas.moment_radius(eq.film.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
+    assert abs(eq.film.pmax_Pa / d.pmax_Pa - 1.0) < 0.015
+    assert 1.0 < a_ehl / a_dry < 1.15
+
+
 # ---------------------------------------------------------------- the film at a given head position
 #: the synovial balance of mom, 500 N along the apex, 0.0025 Pa s, 1.5 rad/s on 64 x 64 (grid
 #: frame, m): steady_equilibrium ("auto": the continuation, M = 185) put the head here, with
