@@ -70,8 +70,9 @@ class FilmResult:
     deformation_applies: int = 0           # elastic: deformation-operator applies (all levels)
     deformation_work_units: float = 0.0    # elastic: those applies in finest-level node units
     method: str = "multigrid"              # what produced the film (FILM_METHODS): "multigrid" (rigid surfaces),
-                                           # "fas" (the coupled EHL multigrid) or "continuation" (the
+                                           # "fas" (the coupled EHL multigrid), "continuation" (the
                                            # pseudo-transient continuation: cycles = its pseudo-time steps)
+                                           # or "implicit-step" (a massless run's elastic film step)
 
     @property
     def total_N(self) -> np.ndarray:
@@ -104,9 +105,10 @@ PIEZO_CYCLES_PER_PASS = 1
 #: (diverged: on rigid surfaces a Barus film exists only while alpha times the isoviscous
 #: peak pressure is below 1, the reduced-pressure transform)
 PIEZO_MAX_RATIO = 1e30
-#: the methods of the steady film (FilmResult.method): the rigid multigrid, the coupled EHL
-#: FAS multigrid (hipmj.reynolds.ehl), the pseudo-transient continuation (hipmj.reynolds.pseudo_transient)
-FILM_METHODS = ("multigrid", "fas", "continuation")
+#: what produced a film (FilmResult.method): the rigid multigrid, the coupled EHL FAS
+#: multigrid (hipmj.reynolds.ehl), the pseudo-transient continuation (hipmj.reynolds.
+#: pseudo_transient), the massless mode's implicit film step (hipmj.reynolds.transient, a run's film)
+FILM_METHODS = ("multigrid", "fas", "continuation", "implicit-step")
 #: FilmSolver.solve_steady's choices on elastic surfaces: "auto" (FAS, the continuation where
 #: FAS fails), "fas", "continuation"
 STEADY_METHODS = ("auto", "fas", "continuation")

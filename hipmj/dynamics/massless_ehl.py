@@ -138,7 +138,7 @@ class MasslessElasticDynamics(MasslessDynamics):
         s.set_state(e, v, omega)
         self.step_solver.op.apply(0, self._deformation_load(s.p[:n0]), s.film.w[:n0])
         s.fill_film_and_velocities()
-        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.elastic_floor_m, 0.0)
+        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.elastic_floor_m, 0.0, "implicit-step")
 
     def _write_model(self, t, e, v, r, load, omega):
         hip = self.hip
