@@ -569,4 +569,4 @@ class TransientFilmStep:
         s.set_state(e, v, omega)
         self.op.apply(0, s.p[:n0] if load is None else load, s.film.w[:n0])
         s.fill_film_and_velocities()
-        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.elastic_floor_m, 0.0)
+        return s.result_of_fields(FilmState(e, v, omega), 0, 0.0, 0.0, s.elastic_floor_m, 0.0, "implicit-step")
