@@ -80,25 +80,32 @@ def test_synovial_hmin_within_the_scatter_of_jin_dowson_fisher(synovial):
     assert 0.5 < eq.film.hmin_m / h_jdf < 2.0
 
 
+def _against_dry_contact(cfg, s, eq, W_N):
+    """(EHL pmax / dry pmax, EHL / dry second-moment contact radius) of the balance `eq` on
+    solver s's grid, the dry contact of W_N along the apex with the same kernel."""
+    from hipmj.elastic import formulas
+    from hipmj.elastic.contact import dry_contact
+    g = s.grid
+    d = dry_contact(g, cfg.geometry.Rc_m, cfg.geometry.c_m, cfg.bearing.reduced_modulus_Pa, W_N, A)
+    a_dry = formulas.moment_radius(d.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
+    a_ehl = formulas.moment_radius(eq.film.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
+    return eq.film.pmax_Pa / d.pmax_Pa, a_ehl / a_dry
+
+
 def test_slow_rotation_approaches_the_dry_contact():
     """mom, 2 kN along the apex, 0.5 Pa s, omega 0.1 rad/s (M = 106, beyond the FAS balance),
     64 x 64: the EHL peak pressure within 5 % of the dry elastic contact on the same grid and
     kernel (hipmj.elastic.contact.dry_contact; 56.5 MPa, Hertz 52.6 MPa) and the pressure's
     second-moment radius within 25 % of the dry one (the hydrodynamic inlet adds a tail).
     Measured: pmax 0.972, radius 1.18 of the dry contact (at 0.5 rad/s, FAS: 0.899 and 1.56)."""
-    from hipmj.elastic import formulas
-    from hipmj.elastic.contact import dry_contact
     cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'"))
     s = film_solver(cfg)
     W = 2000.0 * A
     omega = np.array([0.0, 0.0, 0.1])
     eq = steady_equilibrium(s, W, omega)
-    g = s.grid
-    d = dry_contact(g, cfg.geometry.Rc_m, cfg.geometry.c_m, cfg.bearing.reduced_modulus_Pa, 2000.0, A)
-    a_dry = formulas.moment_radius(d.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
-    a_ehl = formulas.moment_radius(eq.film.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
-    assert abs(eq.film.pmax_Pa / d.pmax_Pa - 1.0) < 0.05
-    assert 1.0 < a_ehl / a_dry < 1.25
+    p_ratio, a_ratio = _against_dry_contact(cfg, s, eq, 2000.0)
+    assert abs(p_ratio - 1.0) < 0.05
+    assert 1.0 < a_ratio < 1.25
 
 
 def test_slower_rotation_is_closer_to_the_dry_contact():
@@ -109,18 +116,13 @@ def test_slower_rotation_is_closer_to_the_dry_contact():
     radius 1.101 of the dry contact (0.1 rad/s: 0.972, 1.179; on 128 x 128 at 0.1 rad/s:
     0.971, 1.183), 308 steps. hmin (13.4 nm against JDF 83 nm) is not resolved on this grid
     (docs/validation_ehl.md, "Slow rotation towards the dry contact"): not asserted."""
-    from hipmj.elastic import formulas
-    from hipmj.elastic.contact import dry_contact
     cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'"))
     s = film_solver(cfg)
     eq = steady_equilibrium(s, 2000.0 * A, np.array([0.0, 0.0, 0.05]))
     assert eq.method == "continuation" and eq.relative_residual <= 1e-6
-    g = s.grid
-    d = dry_contact(g, cfg.geometry.Rc_m, cfg.geometry.c_m, cfg.bearing.reduced_modulus_Pa, 2000.0, A)
-    a_dry = formulas.moment_radius(d.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
-    a_ehl = formulas.moment_radius(eq.film.pressure_Pa, g.theta, g.phi, A, cfg.geometry.Rc_m)
-    assert abs(eq.film.pmax_Pa / d.pmax_Pa - 1.0) < 0.015
-    assert 1.0 < a_ehl / a_dry < 1.15
+    p_ratio, a_ratio = _against_dry_contact(cfg, s, eq, 2000.0)
+    assert abs(p_ratio - 1.0) < 0.015
+    assert 1.0 < a_ratio < 1.15
 
 
 # ---------------------------------------------------------------- the film at a given head position
