@@ -559,9 +559,7 @@ class FilmSolver:
             fas_failure = None
         from .reynolds.pseudo_transient import ContinuationError, film_at
         t0 = time.perf_counter()
-        self._e[:] = state.e_m
-        self._v[:] = state.v_mps
-        self._w[:] = state.omega_radps
+        self.set_state(state.e_m, state.v_mps, state.omega_radps)
         self.has_solution = False
         try:
             res = film_at(self, state, tol)

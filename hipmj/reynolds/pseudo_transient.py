@@ -221,12 +221,13 @@ def hertz_start_at(solver, e_m, omega_radps, factor: float = START_FILM_FACTOR):
                                 f"the head only at {s_hi * 1e6:.6g} um")
     while hi - lo > START_LOAD_RTOL:
         mid = 0.5 * (lo + hi)
-        if distance(math.exp(mid))[0] < en:
-            lo = mid
+        s_mid, p_mid = distance(math.exp(mid))
+        if s_mid < en:
+            lo, p_lo = mid, p_mid
         else:
             hi = mid
-    _, p = distance(math.exp(lo))   # the head at |e| sees the film above factor x hmin at this load
-    return p, math.exp(lo)
+    # the head at |e| sees the film above factor x hmin at this load
+    return p_lo, math.exp(lo)
 
 
 def film_at(solver, state, tol: float | None = None, time_limit_s: float | None = None):
