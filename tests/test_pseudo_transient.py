@@ -39,45 +39,64 @@ def test_continuation_equals_the_fas_balance_where_both_converge():
     assert abs(pt.film.hmin_m - fas.film.hmin_m) < 1e-5 * fas.film.hmin_m
 
 
-@pytest.fixture(scope="module")
-def synovial():
-    """The steady balance of `hipmj equilibrium` (hipmj.api.equilibrium) at 0.0025 Pa s: mom,
-    500 N along the apex, 1.5 rad/s, 128 x 128 (M = 185: "auto" takes the continuation)."""
-    from hipmj.api import equilibrium
-    cfg = load_config(overrides=("grid.n_theta=128", "grid.n_phi=128", "bearing.material='mom'",
-                                 "fluid.mu_Pas=0.0025"))
-    s = film_solver(cfg)
-    W = 500.0 * A
-    return cfg, s, W, equilibrium(cfg, load_N=W, omega_radps=OMEGA, solver=s)
+#: the synovial balance of mom, 500 N along the apex, 0.0025 Pa s, 1.5 rad/s on 128 x 128 (grid
+#: frame, m): `hipmj equilibrium` ("auto": the continuation, M = 185; 749 film solves, ~4 min
+#: on a shared 2-core 2.0 GHz Xeon) put the head here, hmin 19.0755 nm, pmax 33.53 MPa
+E_SYNOVIAL_128 = np.array([-2.224499784398737e-05, 2.1678300431594297e-05, 0.0])
 
 
 @pytest.mark.slow
-def test_synovial_balance_holds_to_its_tolerance(synovial):
-    """The force balance fluid + friction + load = 0, integrated again from the returned film,
-    to the balance tolerance 1e-6 of the load; the film's steady residual at or below the
-    continuation's stall bound (1e-5; the solver tolerance 1e-8 where it gets there)."""
+def test_synovial_balance_holds_to_its_tolerance():
+    """`hipmj equilibrium` (hipmj.api.equilibrium) at 0.0025 Pa s: mom, 500 N along the apex,
+    1.5 rad/s, 64 x 64 (M = 185: "auto" takes the continuation; 32 x 32 closes the film at a
+    node). The force balance fluid + friction + load = 0, integrated again from the returned
+    film, to the balance tolerance 1e-6 of the load; the film's steady residual at or below the
+    continuation's stall bound (1e-5; the solver tolerance 1e-8 where it gets there); the head
+    where E_SYNOVIAL_64 (the film tests below) says, to 5 pm (dF/de ~ 1e9 N/m: 1e-6 of the
+    load). Measured: 952 film solves, |de| ~ 1e-16 m from E_SYNOVIAL_64, residual 3.5e-8."""
+    from hipmj.api import equilibrium
     from hipmj.reynolds.pseudo_transient import STALL_TOL
-    cfg, s, W, eq = synovial
+    cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'",
+                                 "fluid.mu_Pas=0.0025"))
+    s = film_solver(cfg)
+    W = 500.0 * A
+    eq = equilibrium(cfg, load_N=W, omega_radps=OMEGA, solver=s)
+    assert eq.method == "continuation"
     R = eq.film.force_N + eq.film.friction_N + W
     assert np.linalg.norm(R) <= 1e-6 * np.linalg.norm(W) * (1 + 1e-9)
     assert eq.relative_residual <= 1e-6
     assert eq.film.residual <= STALL_TOL
     assert eq.film.hmin_m > 0.0
+    assert np.linalg.norm(eq.e_m - E_SYNOVIAL_64) < 5e-12
 
 
 @pytest.mark.slow
-def test_synovial_hmin_within_the_scatter_of_jin_dowson_fisher(synovial):
-    """hmin against Jin, Dowson & Fisher (1997) at 0.0025 Pa s: the regression was fitted to
-    full numerical solutions that scatter by 20-30 %; this grid resolves the outlet
-    constriction with about 2 cells, so the bound asserted is the physics one, a factor of 2
-    (0.5-2). Measured 19.1 nm against 32.5 nm: 0.59 (64 x 64: 5.7 nm, 0.18, the constriction
-    on one node; docs/validation_ehl.md)."""
+def test_synovial_film_at_the_128_balance_carries_the_load_within_the_scatter_of_jin_dowson_fisher():
+    """128 x 128, the set-up above: the film at the balance's head position E_SYNOVIAL_128
+    (FilmSolver.solve_steady, "auto": FAS diverges there, 1.2e10 after 11 cycles; the
+    continuation from the Hertz start at that e) carries the balanced load, |F + friction + W|
+    < 1e-5 |W| (both at the steady residual 1e-8, the balance at 1e-6 of the load; a film that
+    changed by more than a few pm of head position fails it), and its hmin against Jin, Dowson
+    & Fisher (1997): the regression was fitted to full numerical solutions that scatter by
+    20-30 %; this grid resolves the outlet constriction with about 2 cells, so the bound
+    asserted is the physics one, a factor of 2 (0.5-2). Measured: 207 steps, 9.6e-7 of W, hmin
+    19.0754 nm (the balance's 19.0755 nm) against 32.5 nm: 0.59 (64 x 64: 5.7 nm, 0.18, the
+    constriction on one node; docs/validation_ehl.md)."""
     from hipmj.elastic.formulas import entraining_speed, equivalent_radius, jin_hmin
-    cfg, s, W, eq = synovial
+    from hipmj.film import FilmState
+    cfg = load_config(overrides=("grid.n_theta=128", "grid.n_phi=128", "bearing.material='mom'",
+                                 "fluid.mu_Pas=0.0025"))
+    s = film_solver(cfg)
+    W = 500.0 * A
+    r = s.solve_steady(FilmState.of(E_SYNOVIAL_128, (0, 0, 0), OMEGA))
+    assert r.method == "continuation"
+    assert r.residual <= cfg.solver.tol
+    assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-5 * np.linalg.norm(W)
+    assert abs(r.hmin_m / 19.0755e-9 - 1.0) < 1e-3
     Rc, c = cfg.geometry.Rc_m, cfg.geometry.c_m
     h_jdf = jin_hmin(500.0, equivalent_radius(Rc - c, Rc), cfg.bearing.reduced_modulus_Pa, 0.0025,
                      entraining_speed(1.5, Rc - c))
-    assert 0.5 < eq.film.hmin_m / h_jdf < 2.0
+    assert 0.5 < r.hmin_m / h_jdf < 2.0
 
 
 def _against_dry_contact(cfg, s, eq, W_N):
@@ -179,19 +198,3 @@ def test_synovial_film_at_a_head_position_falls_back_to_the_continuation():
     assert PseudoTransient(fresh).steady_residual(E_SYNOVIAL_64, OMEGA, r.pressure_Pa.ravel()) <= cfg.solver.tol * (1 + 1e-6)
     W = 500.0 * A
     assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-5 * 500.0
-
-
-@pytest.mark.slow
-def test_synovial_film_at_the_balance_carries_the_load(synovial):
-    """128 x 128: the film at the synovial balance's head position (FilmSolver.solve_steady,
-    "auto": FAS fails, the continuation from the Hertz start at that e, not from the
-    balance's film) carries the balanced load: |F + friction + W| < 1e-5 |W| (both films at
-    the steady residual 1e-8, the balance at 1e-6 of the load). Measured: FAS diverges
-    (1.2e10 after 11 cycles), the continuation 207 steps (64 s with `hipmj film`), 9.6e-7 of
-    W, the film force 9.4e-6 N from the balance's, hmin 19.0754 nm (balance 19.0755 nm)."""
-    from hipmj.film import FilmState
-    cfg, s, W, eq = synovial
-    r = s.solve_steady(FilmState.of(eq.e_m, (0, 0, 0), OMEGA))
-    assert r.method == "continuation"
-    assert np.linalg.norm(r.force_N + r.friction_N + W) < 1e-5 * np.linalg.norm(W)
-    assert abs(r.hmin_m / eq.film.hmin_m - 1.0) < 1e-3

@@ -182,8 +182,9 @@ def test_resume_reruns_only_unfinished_cases(tmp_path):
         assert all(_same(a[k], b[k]) for k in NUMBERS)
     again = S.run_sweep(sw, out, local_pool=True, resume=True, progress=False, plots=False)
     assert (again["ran"], again["skipped"]) == (0, 4)
-    # a changed base config makes every case stale
-    changed = S.sweep_from_dict(copy.deepcopy(BASE) | {"fluid": {"mu_Pas": 0.25}})
+    # a changed base config makes every case stale (a thicker film than the base's: these
+    # cases take ~1 s each; at 0.25 Pa s the thinner film made them ~20 s)
+    changed = S.sweep_from_dict(copy.deepcopy(BASE) | {"fluid": {"mu_Pas": 0.6}})
     assert [c.case_id for c in changed.cases] == ids
     res = S.run_sweep(changed, out, workers=2, local_pool=True, resume=True, progress=False, plots=False)
     assert res["ran"] == 4
