@@ -220,30 +220,40 @@ def test_step_solution_does_not_depend_on_the_warm_start(steady):
     assert np.abs(warm - p_eq).max() > 1e-3 * p_eq.max()    # the step did change the field (100x the tolerance)
 
 
-def test_line_sweep_on_kept_factorisation_solves_decoupled_lines_exactly():
+@pytest.mark.parametrize("theta_cancel", [False, True])
+def test_line_sweep_on_kept_factorisation_solves_decoupled_lines_exactly(theta_cancel):
     """The preconditioner's line sweep (transient.line_gs on line_factor's kept Thomas
-    factorisation, no division): with no coupling between the lines (aE = aW = 0) one sweep
-    is the exact solve of (A + diag(creact)) x = b, the residual 0 to 1e-12 of b at the free
-    interior nodes, x = 0 at the fixed ones; the same factorisation serves a second
-    right-hand side."""
+    factorisation, no division) of (A + diag(creact) + the along-phi and theta couplings of
+    S K / dt) x = b: with no coupling between the lines one sweep is the exact solve, the
+    residual (transient.residual_into) 0 to 1e-12 of b at the free interior nodes, x = 0 at
+    the fixed ones; the same factorisation serves a second right-hand side. The lines are
+    decoupled either by aE = aW = cth = 0 or (theta_cancel) by theta couplings cth equal to
+    A's theta coefficients (M(i, i +- 1) = -a + cth = 0: the sign of cth in both kernels),
+    with a random along-phi coupling cphi inside the lines."""
     from hipmj.reynolds.transient import line_factor, line_gs, residual_into
     ni, nj = 7, 11
     n = ni * nj
     rng = np.random.default_rng(3)
     aN, aS, creact = rng.random(n) + 0.1, rng.random(n) + 0.1, rng.random(n)
-    aE = aW = np.zeros(n)
+    cphi = 0.05 * rng.random(n)
+    if theta_cancel:
+        cth = rng.random(n) + 0.1              # the face between rows i and i + 1 at node (i, j)
+        aE, aW = cth.copy(), np.roll(cth, nj)  # aW at (i, j) = the face to row i - 1
+    else:
+        cth = np.zeros(n)
+        aE = aW = np.zeros(n)
     fixed = np.zeros(n, np.bool_)
     fixed[[2 * nj + 4, 3 * nj + 1, 3 * nj + 2, 5 * nj + 9]] = True
     free = np.zeros((ni, nj), bool)
     free[1:-1, 1:-1] = True
     free = free.ravel() & ~fixed
     lo, inv, up, dp = np.zeros(n), np.ones(n), np.zeros(n), np.zeros(nj)
-    line_factor(0, ni, nj, aE, aW, aN, aS, creact, fixed, True, lo, inv, up)
+    line_factor(0, ni, nj, aE, aW, aN, aS, creact, cphi, fixed, True, lo, inv, up)
     for seed in (4, 5):
         b = np.random.default_rng(seed).random(n)
         x, r = np.zeros(n), np.zeros(n)
-        line_gs(0, ni, nj, aE, aW, x, b, fixed, True, False, lo, inv, up, dp)
-        residual_into(0, ni, nj, aE, aW, aN, aS, creact, x, b, r)
+        line_gs(0, ni, nj, aE, aW, cth, x, b, fixed, True, False, lo, inv, up, dp)
+        residual_into(0, ni, nj, aE, aW, aN, aS, creact, cphi, cth, x, b, r)
         assert np.abs(r[free]).max() < 1e-12 * np.abs(b).max()
         assert not x[fixed].any()
 
@@ -325,3 +335,29 @@ def test_massless_elastic_run_whose_film_closes_stops_as_a_rupture():
     assert out.status == "ruptured", out.message
     assert "elastic film closes" in out.message
     assert out.t_end_s < 0.005, out.t_end_s
+
+
+def test_preconditioner_with_the_neighbour_influences_saves_cg_iterations(steady, monkeypatch):
+    """The preconditioner's lines carry the along-phi and theta neighbour influences of
+    S K / dt (transient.PHI_COUPLING, THETA_COUPLING) besides its diagonal: on the step of a
+    head moved 20 nm into the cup (dt 5 ms, the gait's step cap) the same complementarity
+    solution (to the CG tolerance: 1e-5 of pmax, the same cavitated set) in fewer CG
+    iterations than with the diagonal alone. Measured on this 32 x 32 grid: 15 against 17
+    iterations (over the main job's first half cycle on 128 x 128: 4 068 against 4 996)."""
+    from hipmj.reynolds import transient
+    cfg, solver, eq = steady
+    p_eq = solver.pressure.ravel().copy()
+    e = eq.e_m + 20e-9 * A
+    out = {}
+    for on in (False, True):
+        monkeypatch.setattr(transient, "PHI_COUPLING", on)
+        monkeypatch.setattr(transient, "THETA_COUPLING", on)
+        T = TransientFilmStep(solver)
+        T.prepare(eq.e_m, np.zeros(3), OMEGA, p_eq, 5e-3)
+        p = p_eq.copy()
+        T.solve(e, p)
+        out[on] = (p, T.cg_iterations)
+    (p0, it0), (p1, it1) = out[False], out[True]
+    assert np.abs(p1 - p0).max() < 1e-5 * p0.max()
+    assert np.array_equal(p1 > 0.0, p0 > 0.0)
+    assert it1 < 0.95 * it0

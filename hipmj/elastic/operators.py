@@ -43,6 +43,17 @@ class DeformationOperator:
                 z.setflags(write=False)
         return self._no_coupling[level]
 
+    def theta_coupling(self, level: int):
+        """(to_next, to_prev), each (ni * nj,) m/Pa: dw at theta row i + 1 (to_next) and at row
+        i - 1 (to_prev), same phi, per unit pressure at node (i, j); zero for local models (the
+        preconditioner of hipmj.reynolds.transient reads them with `coupling`)."""
+        if not hasattr(self, "_no_theta_coupling"):
+            z = [np.zeros(self.size(l)) for l in range(self.levels)]
+            for a in z:
+                a.setflags(write=False)
+            self._no_theta_coupling = [(a, a) for a in z]
+        return self._no_theta_coupling[level]
+
     def memory_bytes(self) -> int:
         """Bytes of precomputed kernel data over all levels."""
         return 0
@@ -290,6 +301,29 @@ class HalfSpaceOperator(DeformationOperator):
         """(ni * nj,) dw_{k-1} / dp_k = dw_{k+1} / dp_k (m/Pa): the influence of node k on its
         two phi neighbours (equal by the kernel's evenness in phi)."""
         return self._coupling[level]
+
+    def theta_coupling(self, level):
+        """(to_next, to_prev), (ni * nj,) m/Pa each: the influence of node (i, j) on the nodes
+        (i + 1, j) and (i - 1, j) (0 where that row is off the grid); computed on first use."""
+        if not hasattr(self, "_theta_coupling"):
+            self._theta_coupling = [None] * self.levels
+        if self._theta_coupling[level] is None:
+            ni, nj = self._sizes[level]
+            st, ct = self._trig(level)
+            dth, dph = float(self.grid.dtheta[level]), float(self.grid.dphi[level])
+            nxt, prv = np.zeros((ni, nj)), np.zeros((ni, nj))
+            for i in range(ni):
+                if i + 1 < ni:
+                    nxt[i, :] = self.scale * kernels.influence(self.Rc_m, st[i + 1], ct[i + 1], st[i], ct[i],
+                                                               dth, dph, 1.0, 0.0)
+                if i > 0:
+                    prv[i, :] = self.scale * kernels.influence(self.Rc_m, st[i - 1], ct[i - 1], st[i], ct[i],
+                                                               dth, dph, 1.0, 0.0)
+            pair = (nxt.ravel(), prv.ravel())
+            for a in pair:
+                a.setflags(write=False)
+            self._theta_coupling[level] = pair
+        return self._theta_coupling[level]
 
     def band_fraction(self, level: int = 0) -> float:
         """The kernel entries kept on `level`, as a fraction of the even-and-odd sum over

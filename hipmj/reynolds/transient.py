@@ -20,10 +20,14 @@ velocities (the wedge lagged: explicit; its Courant number U dt / dx is ~0.03 at
 steps; the coefficient modifiers of the assembly, flow factors and mu(p), from p_n). M = A + S K / dt is symmetric positive definite up to the quadrature of K, so the
 cavitation problem is a linear complementarity problem with an SPD matrix: an active-set
 loop around flexible preconditioned conjugate gradients, the preconditioner one linear
-V-cycle of A_l + S_l diag(K_l) / dt on every level l (the level's own self-influence: the
-multilevel diagonal scales each band of wavelengths like the first-kind integral operator
-K does, a BPX-type preconditioner for it; its line sweeps use Thomas factorisations kept per
-step on the coarse levels and per active set on the finest). The active set is inexact on
+V-cycle of A_l + S_l K5_l / dt on every level l, K5_l the level's own self-influence and
+its four neighbour influences (the multilevel diagonal scales each band of wavelengths like
+the first-kind integral operator K does, a BPX-type preconditioner for it; the along-phi
+neighbours go into the line sweeps' tridiagonal lines, the theta neighbours into their
+right-hand sides with A's: 19 % fewer CG iterations than the diagonal alone over the main
+job's first half cycle on 128 x 128, 22 % over a cycle on 64 x 64, docs/bench_gait.md; the
+sweeps use Thomas factorisations kept per step on the coarse levels and per active set on
+the finest). The active set is inexact on
 the way: until it settles, each pass runs CG to set_tol (1e-3) only, then CG to the solve's
 tolerance and one more check (a set that still moves is iterated at that tolerance); over
 the main job this cuts the CG iterations by 40 % at the same sets. CG carries K x along with
@@ -49,6 +53,12 @@ from . import kernels as K
 
 __all__ = ["TransientFilmStep", "StepSolveError"]
 
+#: the preconditioner carries the along-phi (PHI_COUPLING) and the theta (THETA_COUPLING)
+#: neighbour influences of S K / dt besides its diagonal (False, False: the diagonal alone;
+#: read when a TransientFilmStep is made)
+PHI_COUPLING = True
+THETA_COUPLING = True
+
 
 # --------------------------------------------------------------------------- kernels
 @njit(cache=True)
@@ -66,8 +76,9 @@ def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
 
 
 @njit(cache=True)
-def line_factor(o, n_i, n_j, aE, aW, aN, aS, creact, fixed, use_fixed, lo, inv, up):
-    """The Thomas factorisation of the lines along phi of (A + diag(creact)) on a level
+def line_factor(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, fixed, use_fixed, lo, inv, up):
+    """The Thomas factorisation of the lines along phi of (A + diag(creact) + cphi T) on a level
+    (T: the along-phi neighbour couplings, cphi per node, the same on both sides)
     (`fixed` nodes of the finest level, use_fixed: identity rows, decoupled from their
     neighbours): per node the reciprocal pivot inv, the sub-diagonal times it lo and the
     eliminated super-diagonal up (line_gs's forward pass then needs no division). Per grid arrays of
@@ -81,8 +92,8 @@ def line_factor(o, n_i, n_j, aE, aW, aN, aS, creact, fixed, use_fixed, lo, inv, 
                 dg, l_, hi = 1.0, 0.0, 0.0
             else:
                 dg = aE[idx] + aW[idx] + aN[idx] + aS[idx] + creact[idx]
-                l_ = -aS[idx] if j > 1 else 0.0
-                hi = -aN[idx] if j < n_j - 2 else 0.0
+                l_ = cphi[idx] - aS[idx] if j > 1 else 0.0
+                hi = cphi[idx] - aN[idx] if j < n_j - 2 else 0.0
                 if use_fixed:
                     if j > 1 and fixed[idx - 1]:
                         l_ = 0.0
@@ -96,7 +107,7 @@ def line_factor(o, n_i, n_j, aE, aW, aN, aS, creact, fixed, use_fixed, lo, inv, 
 
 
 @njit(cache=True)
-def line_gs(o, n_i, n_j, aE, aW, x, b, fixed, use_fixed, reverse, lo, inv, up, dp):
+def line_gs(o, n_i, n_j, aE, aW, cth, x, b, fixed, use_fixed, reverse, lo, inv, up, dp):
     """One line Gauss-Seidel sweep (lines along phi, the Thomas algorithm on line_factor's
     factorisation) of (A + diag(creact)) x = b; `fixed` nodes (finest level, use_fixed)
     stay 0."""
@@ -109,7 +120,7 @@ def line_gs(o, n_i, n_j, aE, aW, x, b, fixed, use_fixed, reverse, lo, inv, up, d
             if use_fixed and fixed[idx]:
                 rhs = 0.0
             else:
-                rhs = b[idx] + aE[idx] * x[idx + n_j] + aW[idx] * x[idx - n_j]
+                rhs = b[idx] + (aE[idx] - cth[idx]) * x[idx + n_j] + (aW[idx] - cth[idx - n_j]) * x[idx - n_j]
             d = rhs * inv[idx] - lo[idx] * d      # one multiply-add on the recurrence
             dp[j] = d
         xn = dp[n_j - 2]
@@ -120,13 +131,15 @@ def line_gs(o, n_i, n_j, aE, aW, x, b, fixed, use_fixed, reverse, lo, inv, up, d
 
 
 @njit(cache=True)
-def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, x, b, r):
-    """r = b - (A + diag(creact)) x on the interior, 0 on the rim."""
+def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, x, b, r):
+    """r = b - (A + diag(creact) + cphi T) x on the interior (T: the along-phi neighbours),
+    0 on the rim."""
     apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, r)   # 0 on the rim
     for i in range(1, n_i - 1):
         for j in range(1, n_j - 1):
             idx = o + i * n_j + j
-            r[idx] = b[idx] - r[idx]
+            r[idx] = (b[idx] - r[idx] - cphi[idx] * (x[idx + 1] + x[idx - 1])
+                      - cth[idx] * x[idx + n_j] - cth[idx - n_j] * x[idx - n_j])
 
 
 @njit(cache=True)
@@ -166,7 +179,7 @@ def prolong_add(oC, njC, oF, niF, njF, x, fixed, use_fixed):
 
 
 @njit(cache=True)
-def vcycle_precondition(L, ni, nj, noff, aE, aW, aN, aS, creact, rin, z, b, r, fixed, nu1, nu2, ncoarse,
+def vcycle_precondition(L, ni, nj, noff, aE, aW, aN, aS, creact, cphi, cth, rin, z, b, r, fixed, nu1, nu2, ncoarse,
                         lo, inv, up, dp):
     """z = one symmetric linear V-cycle for (A_l + diag(creact_l)) on every level applied to
     the finest-level vector rin (z = 0 at the fixed nodes); lo, inv, up: line_factor's
@@ -181,8 +194,8 @@ def vcycle_precondition(L, ni, nj, noff, aE, aW, aN, aS, creact, rin, z, b, r, f
     for l in range(L - 1):
         o = noff[l]
         for s in range(nu1):
-            line_gs(o, ni[l], nj[l], aE, aW, z, b, fixed, l == 0, False, lo, inv, up, dp)
-        residual_into(o, ni[l], nj[l], aE, aW, aN, aS, creact, z, b, r)
+            line_gs(o, ni[l], nj[l], aE, aW, cth, z, b, fixed, l == 0, False, lo, inv, up, dp)
+        residual_into(o, ni[l], nj[l], aE, aW, aN, aS, creact, cphi, cth, z, b, r)
         if l == 0:
             for k in range(n0):
                 if fixed[k]:
@@ -190,11 +203,11 @@ def vcycle_precondition(L, ni, nj, noff, aE, aW, aN, aS, creact, rin, z, b, r, f
         restrict_full_weighting(o, nj[l], noff[l + 1], ni[l + 1], nj[l + 1], r, b)
     lc = L - 1
     for s in range(ncoarse):
-        line_gs(noff[lc], ni[lc], nj[lc], aE, aW, z, b, fixed, lc == 0, s % 2 == 1, lo, inv, up, dp)
+        line_gs(noff[lc], ni[lc], nj[lc], aE, aW, cth, z, b, fixed, lc == 0, s % 2 == 1, lo, inv, up, dp)
     for l in range(L - 2, -1, -1):
         prolong_add(noff[l + 1], nj[l + 1], noff[l], ni[l], nj[l], z, fixed, l == 0)
         for s in range(nu2):
-            line_gs(noff[l], ni[l], nj[l], aE, aW, z, b, fixed, l == 0, True, lo, inv, up, dp)
+            line_gs(noff[l], ni[l], nj[l], aE, aW, cth, z, b, fixed, l == 0, True, lo, inv, up, dp)
     for k in range(n0):
         if fixed[k]:
             z[k] = 0.0
@@ -362,12 +375,33 @@ class TransientFilmStep:
         # S_l diag(K_l) per level (m^3/Pa, 0 on the rims): the preconditioner's reaction
         # term times dt, fixed for the grid
         self._SK_diag = np.zeros(ntot)
+        # and S_l K_l(k, k +- 1) (the along-phi neighbour influences, the same on both sides):
+        # the preconditioner's tridiagonal part of S K / dt on its lines (PHI_COUPLING)
+        self._SK_phi = np.zeros(ntot)
+        self.cphi = np.zeros(ntot)
+        # S_l K_l between theta neighbours, per node the face to row i + 1 (the preconditioner's
+        # line sweeps carry it with the theta neighbours on their right-hand side)
+        self._SK_theta = np.zeros(ntot)
+        self.cth = np.zeros(ntot)
         for l in range(g.levels):
             o, li, lj = int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l])
             ot = int(g.theta_offset[l])
             c = (np.repeat(Rc * Rc * g.sin_theta[ot:ot + li], lj) * self.op.diagonal(l)).reshape(li, lj)
             c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
             self._SK_diag[o:o + li * lj] = c.ravel()
+            if PHI_COUPLING:
+                Srow = np.repeat(Rc * Rc * g.sin_theta[ot:ot + li], lj)
+                c = (Srow * self.op.coupling(l)).reshape(li, lj)
+                c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
+                self._SK_phi[o:o + li * lj] = c.ravel()
+                # across the face between rows i and i + 1 (both interior): the mean of
+                # S_i K(i <- i+1) and S_{i+1} K(i+1 <- i) (equal up to the cells' quadrature)
+                nxt, prv = (a.reshape(li, lj) * float(THETA_COUPLING) for a in self.op.theta_coupling(l))
+                S2 = Srow.reshape(li, lj)
+                c = np.zeros((li, lj))
+                c[:-1] = 0.5 * (S2[:-1] * prv[1:] + S2[1:] * nxt[:-1])
+                c[0, :] = c[-2:, :] = c[:, 0] = c[:, -1] = 0.0
+                self._SK_theta[o:o + li * lj] = c.ravel()
         self.h_prev = np.zeros(n0)    # h_n at the finest nodes (m)
         self.f0 = np.zeros(n0)        # -wedge on h_n
         self.f_scale = 1.0
@@ -399,9 +433,11 @@ class TransientFilmStep:
                           g.dtheta, g.dphi, s.geometry.Rc_m, s.fluid.mu_Pas, False, s.ut_face, s.up_face,
                           fl.h_theta, fl.h_phi, fl.dhdt, s.aE, s.aW, s.aN, s.aS, s.f0, s.film_floor_m, s.p, s.mods)
         np.multiply(self._SK_diag, 1.0 / dt, out=self.creact)
+        np.multiply(self._SK_phi, 1.0 / dt, out=self.cphi)
+        np.multiply(self._SK_theta, 1.0 / dt, out=self.cth)
         for l in range(1, g.levels):
             line_factor(int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l]), s.aE, s.aW, s.aN, s.aS, self.creact,
-                        self.fixed, False, self._lo, self._inv, self._up)
+                        self.cphi, self.fixed, False, self._lo, self._inv, self._up)
         np.copyto(self.h_prev, fl.h_node[:n0])
         np.copyto(self.f0, s.f0[:n0])
         np.multiply(self._S_interior, 1.0 / dt, out=self.S_over_dt)
@@ -422,11 +458,12 @@ class TransientFilmStep:
         self.vcycle(r, z, self._fixed_cur, self.creact)
 
     def vcycle(self, r, z, fixed, reaction):
-        """z = one linear V-cycle of A_l + diag(reaction_l) (every level, flat like creact)
+        """z = one linear V-cycle of A_l + diag(reaction_l) + the neighbour influences cphi,
+        cth of S K / dt (every level, flat like creact)
         applied to the finest-level r, z = 0 at the `fixed` nodes (finest level, n0 each)."""
         g = self.g
         s = self.s
-        vcycle_precondition(g.levels, g.ni, g.nj, g.node_offset, s.aE, s.aW, s.aN, s.aS, reaction, r,
+        vcycle_precondition(g.levels, g.ni, g.nj, g.node_offset, s.aE, s.aW, s.aN, s.aS, reaction, self.cphi, self.cth, r,
                             self._z, self._b, self._r, fixed, self.nu1, self.nu2, self.coarse_sweeps,
                             self._lo, self._inv, self._up, self._dp)
         z[:] = self._z[:self.n0]
@@ -444,8 +481,8 @@ class TransientFilmStep:
         """The finest level's line factorisation of the preconditioner for this fixed mask and
         reaction term (the coarse levels' are made once per step in prepare)."""
         s = self.s
-        line_factor(0, self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, reaction, fixed, True, self._lo, self._inv,
-                    self._up)
+        line_factor(0, self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, reaction, self.cphi, fixed, True, self._lo,
+                    self._inv, self._up)
 
     # the hooks of `cg` (the mixed step, hipmj.reynolds.transient_mixed, has block unknowns)
     def begin_cg(self, fixed):
