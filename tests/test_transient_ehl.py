@@ -342,8 +342,8 @@ def test_preconditioner_with_the_neighbour_influences_saves_cg_iterations(steady
     S K / dt (transient.PHI_COUPLING, THETA_COUPLING) besides its diagonal: on the step of a
     head moved 20 nm into the cup (dt 5 ms, the gait's step cap) the same complementarity
     solution (to the CG tolerance: 1e-5 of pmax, the same cavitated set) in fewer CG
-    iterations than with the diagonal alone. Measured on this 32 x 32 grid: 15 against 17
-    iterations (over the main job's first half cycle on 128 x 128: 4 068 against 4 996)."""
+    iterations than with the diagonal alone. Measured on this 32 x 32 grid: 14 against 17
+    iterations (over the main job's first half cycle on 128 x 128: 4 255 against 4 996)."""
     from hipmj.reynolds import transient
     cfg, solver, eq = steady
     p_eq = solver.pressure.ravel().copy()
@@ -361,3 +361,31 @@ def test_preconditioner_with_the_neighbour_influences_saves_cg_iterations(steady
     assert np.abs(p1 - p0).max() < 1e-5 * p0.max()
     assert np.array_equal(p1 > 0.0, p0 > 0.0)
     assert it1 < 0.95 * it0
+
+
+def test_neighbour_influences_are_capped_to_a_diagonally_dominant_share(steady):
+    """The half-space kernel's four neighbour influences add up to more than its
+    self-influence (on a square cell each is ~0.29 of it, sum ~1.18: the five-point truncation
+    of K alone is indefinite), so the preconditioner scales them to at most NEIGHBOUR_SHARE of
+    the diagonal per row: S K5 / dt is then diagonally dominant, positive definite. On every
+    level: the largest share is NEIGHBOUR_SHARE (to rounding; rows whose K exceeds it) and no
+    row above it; the raw sum at the equator row is 1.1-1.25 of the diagonal."""
+    from hipmj.reynolds import transient
+    cfg, solver, eq = steady
+    T = TransientFilmStep(solver)
+    g = T.g
+    for l in range(g.levels - 1):
+        o, li, lj = int(g.node_offset[l]), int(g.ni[l]), int(g.nj[l])
+        d = T._SK_diag[o:o + li * lj].reshape(li, lj)
+        cp = T._SK_phi[o:o + li * lj].reshape(li, lj)
+        ct = T._SK_theta[o:o + li * lj].reshape(li, lj)
+        off = 2.0 * cp + ct
+        off[1:] += ct[:-1]
+        share = off[1:-1, 1:-1] / d[1:-1, 1:-1]
+        assert share.max() <= transient.NEIGHBOUR_SHARE * (1 + 1e-12)
+        assert share.max() >= transient.NEIGHBOUR_SHARE * (1 - 1e-12)
+    op = solver.deformation
+    i = int(g.ni[0]) // 2
+    nxt, prv = (a.reshape(int(g.ni[0]), int(g.nj[0])) for a in op.theta_coupling(0))
+    raw = (2 * op.coupling(0).reshape(nxt.shape)[i, 5] + nxt[i, 5] + prv[i, 5]) / op.diagonal(0).reshape(nxt.shape)[i, 5]
+    assert 1.1 < raw < 1.25

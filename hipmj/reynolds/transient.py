@@ -24,8 +24,10 @@ V-cycle of A_l + S_l K5_l / dt on every level l, K5_l the level's own self-influ
 its four neighbour influences (the multilevel diagonal scales each band of wavelengths like
 the first-kind integral operator K does, a BPX-type preconditioner for it; the along-phi
 neighbours go into the line sweeps' tridiagonal lines, the theta neighbours into their
-right-hand sides with A's: 19 % fewer CG iterations than the diagonal alone over the main
-job's first half cycle on 128 x 128, 22 % over a cycle on 64 x 64, docs/bench_gait.md; the
+right-hand sides with A's, the four scaled to at most NEIGHBOUR_SHARE of the diagonal (K's
+add up to 1.18 of it on square cells, an indefinite truncation): 15 % fewer CG iterations
+than the diagonal alone over the main job's first half cycle on 128 x 128, 19 % over a cycle
+on 64 x 64, docs/bench_gait.md; the
 sweeps use Thomas factorisations kept per step on the coarse levels and per active set on
 the finest). The active set is inexact on
 the way: until it settles, each pass runs CG to set_tol (1e-3) only, then CG to the solve's
@@ -58,6 +60,9 @@ __all__ = ["TransientFilmStep", "StepSolveError"]
 #: read when a TransientFilmStep is made)
 PHI_COUPLING = True
 THETA_COUPLING = True
+#: the largest share of the diagonal the four neighbour influences may have in a row (they
+#: are scaled down to it where K's are larger: 1.18 on square cells, 1.43 near the poles)
+NEIGHBOUR_SHARE = 0.9
 
 
 # --------------------------------------------------------------------------- kernels
@@ -389,19 +394,27 @@ class TransientFilmStep:
             c = (np.repeat(Rc * Rc * g.sin_theta[ot:ot + li], lj) * self.op.diagonal(l)).reshape(li, lj)
             c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
             self._SK_diag[o:o + li * lj] = c.ravel()
-            if PHI_COUPLING:
-                Srow = np.repeat(Rc * Rc * g.sin_theta[ot:ot + li], lj)
-                c = (Srow * self.op.coupling(l)).reshape(li, lj)
-                c[0, :] = c[-1, :] = c[:, 0] = c[:, -1] = 0.0
-                self._SK_phi[o:o + li * lj] = c.ravel()
+            if PHI_COUPLING or THETA_COUPLING:
+                Srow = np.repeat(Rc * Rc * g.sin_theta[ot:ot + li], lj).reshape(li, lj)
+                cp = Srow * self.op.coupling(l).reshape(li, lj) * float(PHI_COUPLING)
+                cp[0, :] = cp[-1, :] = cp[:, 0] = cp[:, -1] = 0.0
                 # across the face between rows i and i + 1 (both interior): the mean of
                 # S_i K(i <- i+1) and S_{i+1} K(i+1 <- i) (equal up to the cells' quadrature)
                 nxt, prv = (a.reshape(li, lj) * float(THETA_COUPLING) for a in self.op.theta_coupling(l))
-                S2 = Srow.reshape(li, lj)
-                c = np.zeros((li, lj))
-                c[:-1] = 0.5 * (S2[:-1] * prv[1:] + S2[1:] * nxt[:-1])
-                c[0, :] = c[-2:, :] = c[:, 0] = c[:, -1] = 0.0
-                self._SK_theta[o:o + li * lj] = c.ravel()
+                ct = np.zeros((li, lj))
+                ct[:-1] = 0.5 * (Srow[:-1] * prv[1:] + Srow[1:] * nxt[:-1])
+                ct[0, :] = ct[-2:, :] = ct[:, 0] = ct[:, -1] = 0.0
+                # K's neighbours add up to more than its diagonal (1.18 of it on square cells):
+                # scaled so that each row's four stay below NEIGHBOUR_SHARE of the diagonal,
+                # the preconditioner's S K5 / dt then diagonally dominant (positive definite)
+                dd = self._SK_diag[o:o + li * lj].reshape(li, lj)
+                off = 2.0 * cp + ct
+                off[1:] += ct[:-1]
+                f = np.minimum(1.0, NEIGHBOUR_SHARE * dd / np.where(off > 0.0, off, 1.0))
+                cp *= f
+                ct[:-1] *= np.minimum(f[:-1], f[1:])
+                self._SK_phi[o:o + li * lj] = cp.ravel()
+                self._SK_theta[o:o + li * lj] = ct.ravel()
         self.h_prev = np.zeros(n0)    # h_n at the finest nodes (m)
         self.f0 = np.zeros(n0)        # -wedge on h_n
         self.f_scale = 1.0
