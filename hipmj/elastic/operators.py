@@ -46,7 +46,7 @@ class DeformationOperator:
     def theta_coupling(self, level: int):
         """(to_next, to_prev), each (ni * nj,) m/Pa: dw at theta row i + 1 (to_next) and at row
         i - 1 (to_prev), same phi, per unit pressure at node (i, j); zero for local models (the
-        preconditioner of hipmj.reynolds.transient reads them with `coupling`)."""
+        preconditioner of hipmj.reynolds.transient reads them beside `coupling`)."""
         if not hasattr(self, "_no_theta_coupling"):
             z = [np.zeros(self.size(l)) for l in range(self.levels)]
             for a in z:

@@ -114,8 +114,9 @@ def line_factor(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, fixed, use_fixed, lo,
 @njit(cache=True)
 def line_gs(o, n_i, n_j, aE, aW, cth, x, b, fixed, use_fixed, reverse, lo, inv, up, dp):
     """One line Gauss-Seidel sweep (lines along phi, the Thomas algorithm on line_factor's
-    factorisation) of (A + diag(creact)) x = b; `fixed` nodes (finest level, use_fixed)
-    stay 0."""
+    factorisation) of (A + diag(creact) + cphi T + cth T_theta) x = b, the theta neighbours
+    (A's aE, aW less the faces' cth) on the right-hand side; `fixed` nodes (finest level,
+    use_fixed) stay 0."""
     for ii in range(1, n_i - 1):
         i = n_i - 1 - ii if reverse else ii
         base = o + i * n_j
@@ -137,8 +138,9 @@ def line_gs(o, n_i, n_j, aE, aW, cth, x, b, fixed, use_fixed, reverse, lo, inv, 
 
 @njit(cache=True)
 def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, x, b, r):
-    """r = b - (A + diag(creact) + cphi T) x on the interior (T: the along-phi neighbours),
-    0 on the rim."""
+    """r = b - (A + diag(creact) + cphi T + cth T_theta) x on the interior (T: the along-phi
+    neighbours; cth[idx]: the face between rows i and i + 1 at node idx of row i), 0 on the
+    rim."""
     apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, r)   # 0 on the rim
     for i in range(1, n_i - 1):
         for j in range(1, n_j - 1):
