@@ -181,11 +181,11 @@ def continuation_equilibrium(solver: FilmSolver, load_N, omega_radps, rtol: floa
         raise EquilibriumError("the pseudo-transient continuation carries no asperity pressure: "
                                f"contact.model {solver.contact.model!r} needs the Newton balance")
     t0 = time.perf_counter()
+    pt = PseudoTransient(solver)
     if e_guess_m is None:
-        e0, p0 = hertz_start(solver, W, START_FILM_FACTOR * film_guess_m(solver, W, omega))
+        e0, p0 = hertz_start(solver, W, START_FILM_FACTOR * film_guess_m(solver, W, omega), step=pt.step)
     else:
         e0, p0 = np.asarray(e_guess_m, float), np.asarray(p_guess_Pa, float).ravel()
-    pt = PseudoTransient(solver)
     try:
         res = pt.run(e0, omega, p0, solver.options.tol, load_N=W, rtol_N=rtol,
                      friction=include_friction)

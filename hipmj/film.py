@@ -548,13 +548,10 @@ class FilmSolver:
         if self._ehl is None or method == "fas":
             return self.solve(state, warm=False, tol=tol)
         if method == "auto":
-            can = not np.any(np.asarray(state.v_mps, float)) and self.contact.model == "none"
             try:
                 return self.solve(state, warm=False, tol=tol)
             except SolverError as ex:   # not FilmRupture: a converged film on the floor is dry contact
-                if not can:
-                    raise
-                fas_failure = ex
+                fas_failure = ex        # (a state the continuation refuses says why in the error below)
         else:
             fas_failure = None
         from .reynolds.pseudo_transient import ContinuationError, film_at

@@ -37,8 +37,9 @@ def main(n: int, om: float, factor: float = PT.START_FILM_FACTOR, limit: float =
     t0 = time.perf_counter()
     c0 = time.process_time()
     try:
-        e0, p0 = PT.hertz_start(s, W, factor * jdf)
-        res = PT.PseudoTransient(s).run(e0, omega, p0, s.options.tol, load_N=W, rtol_N=1e-6, time_limit_s=limit)
+        pt = PT.PseudoTransient(s)
+        e0, p0 = PT.hertz_start(s, W, factor * jdf, step=pt.step)
+        res = pt.run(e0, omega, p0, s.options.tol, load_N=W, rtol_N=1e-6, time_limit_s=limit)
         f = s.result_of_fields(FilmState(res.e_m, np.zeros(3), omega), res.steps, res.residual, 0.0,
                                s.elastic_floor_m, t0, "continuation")
     except Exception as ex:   # a measurement: report the failure and go on

@@ -173,13 +173,14 @@ def _start_distance(solver, T, u, w, h_film_m):
     return float(np.min((solver.geometry.c_m + w[pos] - h_film_m) / cos_psi[pos]))
 
 
-def hertz_start(solver, load_N, h_film_m: float):
+def hertz_start(solver, load_N, h_film_m: float, step=None):
     """(e (m), p (Pa, finest nodes)) to start from: the Hertz pressure of |load| about the
     load line on the deformation operator's E* (the chord from the load line as the radius;
     R = R1 R2 / (R2 - R1)), the head on the load line where the film h = c - e . e_r + K p
     has its minimum h_film_m (m); an operator without E* (e.g. the constrained column): p =
-    0 and the rigid gap's minimum h_film_m."""
-    T = TransientFilmStep(solver)
+    0 and the rigid gap's minimum h_film_m. step: the continuation's TransientFilmStep on
+    this solver (its e_r and interior mask; made here if None)."""
+    T = TransientFilmStep(solver) if step is None else step
     W = np.asarray(load_N, float)
     Wn = float(np.linalg.norm(W))
     u = W / Wn
@@ -187,21 +188,20 @@ def hertz_start(solver, load_N, h_film_m: float):
     return _start_distance(solver, T, u, w, h_film_m) * u, p
 
 
-def hertz_start_at(solver, e_m, omega_radps, factor: float = START_FILM_FACTOR):
-    """(p (Pa, finest nodes), W (N)) to start the continuation at the given head position
+def hertz_start_at(solver, e_m, omega_radps, factor: float = START_FILM_FACTOR, step=None):
+    """p (Pa, finest nodes) to start the continuation at the given head position
     e_m (m, grid frame; `film_at`): the Hertz start (`hertz_start`) of the load W along e
     whose head position is e, i.e. the film minimum at `factor` times Jin, Dowson & Fisher's
     hmin of W (`film_guess_m`), found by bisection on log W in START_LOAD_RANGE_N (the start's
-    |e| grows with W: the deformation grows, the film falls). W is the start's estimate of
-    the load the film at e carries (the Hertz load of the approach less the film). Where even
-    the smallest load puts the head beyond |e| (a thick film, |e| well inside the
-    clearance): p = 0, W = 0 (the rigid gap is open there)."""
+    |e| grows with W: the deformation grows, the film falls). Where even the smallest load
+    puts the head beyond |e| (a thick film, |e| well inside the clearance): p = 0 (the rigid
+    gap is open there). step: as in `hertz_start`."""
     e = np.asarray(e_m, float)
     en = float(np.linalg.norm(e))
-    T = TransientFilmStep(solver)
+    T = TransientFilmStep(solver) if step is None else step
     n0 = T.n0
     if en == 0.0:
-        return np.zeros(n0), 0.0
+        return np.zeros(n0)
     u = e / en
 
     def distance(Wn):
@@ -212,7 +212,7 @@ def hertz_start_at(solver, e_m, omega_radps, factor: float = START_FILM_FACTOR):
     s_lo, p_lo = distance(math.exp(lo))
     if s_lo >= en:
         if en < solver.geometry.c_m:
-            return np.zeros(n0), 0.0
+            return np.zeros(n0)
         raise ContinuationError(f"no Hertz start at |e| = {en * 1e6:.6g} um: the smallest load "
                                 f"{START_LOAD_RANGE_N[0]:g} N already puts the head at {s_lo * 1e6:.6g} um")
     s_hi, p_hi = distance(math.exp(hi))
@@ -227,7 +227,7 @@ def hertz_start_at(solver, e_m, omega_radps, factor: float = START_FILM_FACTOR):
         else:
             hi = mid
     # the head at |e| sees the film above factor x hmin at this load
-    return p_lo, math.exp(lo)
+    return p_lo
 
 
 def film_at(solver, state, tol: float | None = None, time_limit_s: float | None = None):
@@ -244,8 +244,9 @@ def film_at(solver, state, tol: float | None = None, time_limit_s: float | None 
         raise ContinuationError("the pseudo-transient continuation carries no asperity pressure: "
                                 f"contact.model {solver.contact.model!r} needs the FAS solve")
     tol = solver.options.tol if tol is None else float(tol)
-    p0, _ = hertz_start_at(solver, state.e_m, state.omega_radps)
-    return PseudoTransient(solver).run(state.e_m, state.omega_radps, p0, tol, time_limit_s=time_limit_s)
+    pt = PseudoTransient(solver)
+    p0 = hertz_start_at(solver, state.e_m, state.omega_radps, step=pt.step)
+    return pt.run(state.e_m, state.omega_radps, p0, tol, time_limit_s=time_limit_s)
 
 
 class PseudoTransient:
