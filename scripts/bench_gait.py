@@ -129,19 +129,30 @@ def main_job_rows(base, cycles, out_path):
     CG iterations per cycle, the elastic / rigid wall ratio; a profile of one elastic run."""
     simulate(load_config(overrides=tuple(base) + ("bearing.material='rigid'",)), t_end_s=1e-3)   # numba caches
     simulate(load_config(overrides=tuple(base)), t_end_s=1e-3)
+    import hipmj.dynamics.massless_ehl as me
     rows, prof_text = [], ""
-    for model in ("goenka-booker", "modified"):
-        for bearing in ("rigid", "mom"):
-            cfg = load_config(overrides=tuple(base) + (f"bearing.material='{bearing}'", f"film.velocity_model='{model}'"))
-            T = cycles * Loading(cfg).period_s
-            t = time.perf_counter()
+    # the last goenka-booker row: the elastic step with the Newton iteration on e around the
+    # film solve (massless_ehl.BALANCED_STEP = False), the reference of the balanced step
+    runs = [(m, b, True) for m in ("goenka-booker", "modified") for b in ("rigid", "mom")]
+    runs.insert(2, ("goenka-booker", "mom", False))
+    for model, bearing, balanced in runs:
+        cfg = load_config(overrides=tuple(base) + (f"bearing.material='{bearing}'", f"film.velocity_model='{model}'"))
+        T = cycles * Loading(cfg).period_s
+        me.BALANCED_STEP = balanced
+        t = time.perf_counter()
+        try:
             out = simulate(cfg, t_end_s=T)
-            wall = time.perf_counter() - t
-            r = out.records
-            rows.append(dict(model=model, bearing=bearing, wall=wall, steps=out.steps / cycles,
-                             solves=out.film_solves / cycles, cg=out.extra.get("cg_iterations", 0) / cycles,
-                             status=out.status, hmin=float(r["hmin_m"].min()), pmax=float(r["pmax_Pa"].max())))
-            print(rows[-1], flush=True)
+        finally:
+            me.BALANCED_STEP = True
+        wall = time.perf_counter() - t
+        if not balanced:
+            bearing = "mom, Newton on e"
+        r = out.records
+        rows.append(dict(model=model, bearing=bearing, wall=wall, steps=out.steps / cycles,
+                         solves=out.film_solves / cycles, cg=out.extra.get("cg_iterations", 0) / cycles,
+                         passes=out.extra.get("active_set_iterations", 0) / cycles,
+                         status=out.status, hmin=float(r["hmin_m"].min()), pmax=float(r["pmax_Pa"].max())))
+        print(rows[-1], flush=True)
     # the profile: one more elastic goenka-booker cycle, apart from the timed rows (cProfile's
     # own overhead is ~10 % of a run of many short calls)
     cfg = load_config(overrides=tuple(base) + ("film.velocity_model='goenka-booker'",))
@@ -154,15 +165,17 @@ def main_job_rows(base, cycles, out_path):
     md = [f"# hipmj bench_gait --elastic: grid {cfg0.grid.n_theta} x {cfg0.grid.n_phi}, {cycles} cycle(s) per run, "
           f"{time.strftime('%Y-%m-%d %H:%M')}", "",
           "| velocity model | bearing | wall s | wall / rigid | steps per cycle | film solves per cycle | "
-          "CG iterations per cycle | min hmin (um) | max pmax (MPa) | status |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+          "CG iterations per cycle | active-set passes per cycle | min hmin (um) | max pmax (MPa) | status |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         rigid = next(x for x in rows if x["model"] == r["model"] and x["bearing"] == "rigid")
         md.append(f"| {r['model']} | {r['bearing']} | {r['wall']:.1f} | {r['wall'] / rigid['wall']:.2f} | "
-                  f"{r['steps']:.0f} | {r['solves']:.0f} | {r['cg']:.0f} | {r['hmin'] * 1e6:.4g} | "
+                  f"{r['steps']:.0f} | {r['solves']:.0f} | {r['cg']:.0f} | {r['passes']:.0f} | {r['hmin'] * 1e6:.4g} | "
                   f"{r['pmax'] / 1e6:.4g} | {r['status']} |")
     md += ["", "Film solves: Cash-Karp stage solves (rigid: multigrid V-cycles) or backward-Euler "
-           "complementarity solves (mom: PCG, hipmj.reynolds.transient).", "",
+           "complementarity solves (mom: PCG, hipmj.reynolds.transient; one balanced solve per step, "
+           "the force balance its constraint, or with 'Newton on e' the reference: a Newton "
+           "iteration on e around the plain solve).", "",
            "Profile of one elastic goenka-booker cycle, run after the timed rows (own time per function, top 10):",
            "", prof_text]
     text = "\n".join(md)

@@ -389,3 +389,97 @@ def test_neighbour_influences_are_capped_to_a_diagonally_dominant_share(steady):
     nxt, prv = (a.reshape(int(g.ni[0]), int(g.nj[0])) for a in op.theta_coupling(0))
     raw = (2 * op.coupling(0).reshape(nxt.shape)[i, 5] + nxt[i, 5] + prv[i, 5]) / op.diagonal(0).reshape(nxt.shape)[i, 5]
     assert 1.1 < raw < 1.25
+
+
+def test_balanced_solve_carries_the_force_and_is_the_complementarity_solution_at_its_e(steady):
+    """TransientFilmStep.solve_balanced: the step's pressure and head position together, the
+    force balance the constraint of the complementarity problem and e its multiplier (b(e) =
+    b(0) - a e / (dtheta dphi dt), a the force weights: the identity checked first). From the
+    1.5 kN balance the load jumps to 2 kN (dt 1 ms): the pressure force equals the demanded
+    one to rounding (1e-9 of the load); the plain complementarity solve at the e it returns
+    gives the same pressure (1e-5 of pmax) and cavitated set; and e equals the Newton
+    iteration's on `solve` (dF/de from force_jacobian) to 1e-6 of the distance the head moved."""
+    cfg, solver, eq = steady
+    p_eq = solver.pressure.ravel().copy()
+    T = TransientFilmStep(solver)
+    dt = 1e-3
+    T.prepare(eq.e_m, np.zeros(3), OMEGA, p_eq, dt)
+    g = solver.grid
+    inner = T.interior
+    lhs = T.S_over_dt[inner, None] * T.e_r[inner]
+    rhs = -T.force_weights[inner] / (float(g.dtheta[0] * g.dphi[0]) * dt)
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-12, atol=1e-12 * np.abs(rhs).max())
+    W = W0 * 2000.0 / 1500.0
+    force = -(W + eq.film.friction_N)
+    p = p_eq.copy()
+    e = T.solve_balanced(force, p)
+    assert np.linalg.norm(T.pressure_force(p) - force) < 1e-9 * 2000.0
+    q = p_eq.copy()
+    T.solve(e, q)
+    assert np.abs(q - p).max() < 1e-5 * p.max()
+    assert np.array_equal(q > 0.0, p > 0.0)
+    # Newton on e around the plain solve (dF/de on each new cavitated set), to 1e-7 of the load
+    eN, pN = eq.e_m.copy(), p_eq.copy()
+    T.solve(eN, pN)
+    for _ in range(20):
+        R = T.pressure_force(pN) - force
+        if np.linalg.norm(R) < 1e-7 * 2000.0:
+            break
+        eN = eN - np.linalg.solve(T.force_jacobian(), R)
+        T.solve(eN, pN)
+    assert np.linalg.norm(R) < 1e-7 * 2000.0
+    moved = float(np.linalg.norm(eN - eq.e_m))
+    assert moved > 50e-9                                  # the 500 N step moves the head (~0.1 um)
+    assert float(np.linalg.norm(e - eN)) < 1e-6 * moved, (e - eN, moved)
+
+
+def test_balanced_and_newton_steps_give_the_same_run_in_fewer_cg_iterations(steady, monkeypatch):
+    """The load step at fixed 1 ms steps with the balanced step (the default) and with the
+    Newton iteration on e (massless_ehl.BALANCED_STEP = False): the same head path at every
+    record to 0.05 nm (Newton stops at 1e-5 of the load, 0.02 N, over dF/de ~ 1.1e9 N/m:
+    2e-11 m; measured 1.2e-11 m) and the same film, in fewer film solves and CG iterations
+    (measured on these 30 steps: 33 solves and 356 CG iterations against 73 and 814)."""
+    import hipmj.dynamics.massless_ehl as me
+    eq = steady[2]
+    e_um = ",".join(f"{x * 1e6:.15g}" for x in eq.e_m)
+    extra = ("initial.mode='given'", "initial.frame='grid'", f"initial.e_um=[{e_um}]",
+             "integrator.h_initial_s=1e-3", "integrator.h_max_s=1e-3", "integrator.atol_position_m=1.0")
+    out = {}
+    for flag in (False, True):
+        monkeypatch.setattr(me, "BALANCED_STEP", flag)
+        out[flag] = _run(extra, 0.03, ConstantLoading(W0 * 2000.0 / 1500.0, OMEGA))
+    a, b = out[False], out[True]
+    ra, rb = a.records, b.records
+    assert len(ra) == len(rb)
+    assert np.abs(ra["e_m"] - rb["e_m"]).max() < 5e-11
+    np.testing.assert_allclose(rb["hmin_m"], ra["hmin_m"], rtol=0, atol=5e-11)
+    np.testing.assert_allclose(rb["pmax_Pa"], ra["pmax_Pa"], rtol=1e-5)
+    ca, cb = a.extra["cg_iterations"], b.extra["cg_iterations"]
+    assert b.film_solves < 0.6 * a.film_solves, (b.film_solves, a.film_solves)
+    assert cb < 0.8 * ca, (cb, ca)
+
+
+def test_sticky_active_set_update_frees_a_node_that_flipped_only_above_the_loose_threshold():
+    """transient.active_set_update_sticky on a 3 x 4 interior: a fixed node is freed by a
+    residual above release_above; a node freed earlier in the solve that came out negative
+    is fixed again and marked flipped, and is then freed only by a residual above
+    flipped_above; a free node that stays positive is left as it is."""
+    from hipmj.reynolds.transient import active_set_update_sticky
+    ni, nj = 5, 6
+    n = ni * nj
+    x, r = np.zeros(n), np.zeros(n)
+    fixed, released, flipped = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
+    a, b, c = 1 * nj + 1, 2 * nj + 2, 3 * nj + 3
+    fixed[[a, b]] = True
+    r[a], r[b] = 2e-3, 5e-4                 # a above 1e-3, b below
+    x[c] = 1.0
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 1
+    assert not fixed[a] and released[a] and fixed[b] and not fixed[c]
+    x[a] = -1e-9                             # the freed node comes out negative
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 1
+    assert fixed[a] and flipped[a] and x[a] == 0.0
+    r[a] = 2e-2                              # above release_above, below flipped_above: held
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 0
+    r[a] = 0.2
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 1
+    assert not fixed[a]

@@ -144,15 +144,20 @@ def test_load_split_is_conserved_when_the_film_drops_into_the_roughness(low_visc
     assert run.extra["asperity_linearisations"] > run.extra["step_newton_iterations"]
 
 
-def test_thick_film_run_equals_the_smooth_run():
+def test_thick_film_run_equals_the_smooth_run(monkeypatch):
     """The bundled gait's first 20 ms from a 1.5 um film (the default 0.5 Pa s, lambda > 90): the
     greenwood-tripp run on elastic surfaces has the contact.model = 'none' run's states and
     forces to 1e-10 of their scales (measured: e 5e-14, fluid force 2e-12, hmin 1.6e-11; the
     steps themselves are the smooth ones bit for bit, the first test: the difference is the
     steady start's elastic solve, the asperity deformation's Newton against the plain apply)
-    and asperity forces below 1e-100 N (measured 0)."""
+    and asperity forces below 1e-100 N (measured 0). The smooth run with the mixed step's
+    force balance, the Newton iteration on e (massless_ehl.BALANCED_STEP = False; the smooth
+    default's balanced solve agrees with it to the balance tolerance, ~1e-13 m here:
+    tests/test_transient_ehl.py)."""
+    import hipmj.dynamics.massless_ehl as me
     base = ("grid.n_theta=32", "grid.n_phi=32", "bearing.material='mom'", "initial.mode='given'",
             "initial.e_um=[0.0,0.0,28.5]", "initial.frame='anatomical'")
+    monkeypatch.setattr(me, "BALANCED_STEP", False)
     smooth = simulate(load_config(overrides=base), t_end_s=0.02).records
     rough = simulate(load_config(overrides=base + ("contact.model='greenwood-tripp'",)), t_end_s=0.02).records
     assert len(rough) == len(smooth) >= 5

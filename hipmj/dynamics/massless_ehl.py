@@ -9,10 +9,17 @@ h: each step solves, at t + dt,
     A(h*) p + S (a0 h(e, p) - a1 h_n + a2 h_{n-1}) / dt = f0(h*),  h(e, p) = c - e . e_r + K p,  p >= 0
     F_pressure(p) + F_friction + load(t + dt) + m g = 0                          (force balance)
 
-for the pressure and the head position e together (a Newton iteration on e around the
-film step's complementarity solve, started from the quadratic extrapolation of e and of the
-friction force through the last three accepted states: 2.8 solves per step over the main
-job, against 3.8 from the linear one). BDF2 with variable steps (w = dt / dt_prev: a0 =
+for the pressure and the head position e together: one balanced solve
+(TransientFilmStep.solve_balanced, the force balance the constraint of the complementarity
+problem and e its multiplier; BALANCED_STEP), with the friction force extrapolated
+quadratically through the last three accepted states and the solve repeated with the
+step's own friction when the whole balance misses integrator.balance_rtol (1.07 solves per
+step over a cycle). It starts from the cavitated set of the signed pressure field (p where
+the film carries, r / M_kk < 0 where cavitated: TransientFilmStep.signed_field) extrapolated
+linearly in time (PREDICT_SET: 11 % fewer CG iterations over a cycle on 64 x 64). With
+BALANCED_STEP = False (and always for the mixed step, hipmj.dynamics.massless_mixed): a
+Newton iteration on e around the film step's complementarity solve, started from the
+quadratic extrapolation of e (2.8 solves per step over the main job). BDF2 with variable steps (w = dt / dt_prev: a0 =
 (1 + 2w)/(1 + w), a1 = 1 + w, a2 = w^2/(1 + w)) from the third step on, the coefficients and
 the wedge on the film extrapolated linearly to t + dt (h*: e and p extrapolated), which
 keeps the step second order; backward Euler (a0 = a1 = 1, a2 = 0, h* = h_n) on the first two
@@ -23,7 +30,7 @@ size is controlled by hipmj.integrate.AdaptiveBackwardEuler (the local error fro
 predictor of the method's order, integrator.atol_position_m). On the first 0.3 s of the gait
 at atol 1e-9 m BDF2 takes 67 steps against backward Euler's 106 and its hmin is within 2e-4
 of the atol -> 0 limit, backward Euler's 4.6e-3 off (docs/validation_ehl.md). The friction force enters
-the balance from the last evaluation of the film integrals (Newton repeats until the
+the balance from the last evaluation of the film integrals (the solve repeats until the
 balance with the step's own friction holds to integrator.balance_rtol). MuJoCo holds the
 model as in the rigid massless mode (rotation, translation, wrench written each step).
 """
@@ -48,6 +55,13 @@ MAX_NEWTON = 12
 SLOW_NEWTON = 0.5
 #: second-order BDF in the film (False: backward Euler throughout)
 BDF2 = True
+#: the step's pressure and head position in one balanced solve (the force balance as the
+#: constraint of the complementarity problem, TransientFilmStep.solve_balanced); False: the
+#: Newton iteration on e around the film solve (the reference; the mixed step always)
+BALANCED_STEP = True
+#: the balanced step starts from the cavitated set of the signed pressure field extrapolated
+#: in time (False: the set of the extrapolated pressure, p <= 0)
+PREDICT_SET = True
 #: relative PCG tolerance of the first solve of a step (at the predicted head position: its
 #: balance residual, ~1e-3 of the load, is far above what this tolerance changes)
 PREDICTOR_TOL = 1e-4
@@ -89,6 +103,11 @@ class MasslessElasticDynamics(MasslessDynamics):
         self.order = 1                 # order of the last tentative step (read by the integrator)
         self.bdf = (1.0, 1.0, 0.0)
         self._w0 = np.zeros(n0)
+        # the signed pressure field of the last accepted balanced steps (Pa: p where the film
+        # carries, r / M_kk < 0 where cavitated; TransientFilmStep.signed_field): extrapolated
+        # in time, the next step's cavitated set; _phi_steps counts the accepted steps that have one
+        self._phi_acc, self._phi_old, self._phi_new, self._phi_x = (np.zeros(n0) for _ in range(4))
+        self._phi_steps = 0
         self.step_newton_iterations = 0
 
     def make_step(self, solver):
@@ -190,6 +209,14 @@ class MasslessElasticDynamics(MasslessDynamics):
             fric = l0 * self._fric_acc + l1 * self._fric_prev + l2 * self._fric_old2
         elif self._t_prev is not None and self._t_acc > self._t_prev:
             fric += (h / (self._t_acc - self._t_prev)) * (self._fric_acc - self._fric_prev)
+        if BALANCED_STEP and T.BALANCED:
+            predicted = None
+            if bdf2 and PREDICT_SET and self._phi_steps >= 2:
+                np.multiply(self._phi_old, w, out=self._scratch)
+                np.multiply(self._phi_acc, 1.0 + w, out=self._phi_x)
+                self._phi_x -= self._scratch
+                predicted = self._phi_x
+            return self._balanced_step(t1, h, first, fric, f_ext, omega, load, p, tol, predicted)
         if self._J is None:
             T.solve(e, p)
             self._J = T.force_jacobian()
@@ -233,6 +260,29 @@ class MasslessElasticDynamics(MasslessDynamics):
         raise StepSolveError(f"massless elastic force balance did not converge at t = {format_time_s(t1)} "
                              f"in {MAX_NEWTON} Newton iterations (residual {rn:.3e} N, tolerance {tol:.3e} N)")
 
+    def _balanced_step(self, t1, h, first, fric, f_ext, omega, load, p, tol, predicted):
+        """The step's pressure and head position in one solve (TransientFilmStep.solve_balanced:
+        the force balance as the constraint of the complementarity problem, e its multiplier),
+        repeated with the step's own friction until the whole balance holds."""
+        T = self.step_solver
+        for k in range(MAX_NEWTON):
+            e = T.solve_balanced(-(fric + f_ext), p, predicted=predicted if k == 0 else None)
+            self.film_solves += 1
+            T.signed_field(p, self._phi_new)
+            a0, a1, a2 = self.bdf
+            v = np.zeros(3) if first else (a0 * e - a1 * self._e_acc + a2 * self._e_old) / h
+            r = self._result(t1, e, v, omega, p)
+            R_full = r.total_N + f_ext
+            if float(np.linalg.norm(R_full)) <= tol:
+                np.copyto(self._h_new, self.solver.film.h_node[:T.n0])
+                self._pending = (t1, e.copy(), v, r, load, omega)
+                self.step_newton_iterations += k + 1
+                return e
+            fric = shear_force(r)
+        raise StepSolveError(f"massless elastic force balance did not converge at t = {format_time_s(t1)} "
+                             f"in {MAX_NEWTON} friction updates (residual {float(np.linalg.norm(R_full)):.3e} N, "
+                             f"tolerance {tol:.3e} N)")
+
     def commit(self):
         t1, e, v, r, load, omega = self._pending
         np.copyto(self._p_old, self._p_acc)
@@ -243,6 +293,10 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._e_old[:] = self._e_acc
         np.copyto(self._p_acc, self._p_new)
         np.copyto(self._h_acc, self._h_new)
+        if BALANCED_STEP and self.step_solver.BALANCED:
+            np.copyto(self._phi_old, self._phi_acc)
+            np.copyto(self._phi_acc, self._phi_new)
+            self._phi_steps += 1
         self._n_acc += 1
         self._t_prev = self._t_acc
         self._fric_prev[:] = self._fric_acc
@@ -288,7 +342,8 @@ class MasslessElasticDynamics(MasslessDynamics):
                  step_newton_iterations=self.step_newton_iterations, e_old=self._e_old.copy(),
                  p_old=self._p_old.copy(), h_old=self._h_old.copy(), h_acc=self._h_acc.copy(), n_acc=self._n_acc,
                  t_old2=-math.inf if self._t_old2 is None else self._t_old2, e_old2=self._e_old2.copy(),
-                 fric_old2=self._fric_old2.copy())
+                 fric_old2=self._fric_old2.copy(), phi_acc=self._phi_acc.copy(), phi_old=self._phi_old.copy(),
+                 phi_steps=self._phi_steps)
         return d
 
     def restore_state(self, d):
@@ -313,6 +368,13 @@ class MasslessElasticDynamics(MasslessDynamics):
         self._t_old2 = None if t == -math.inf else t
         self._e_old2[:] = d.get("e_old2", self._e_old)
         self._fric_old2[:] = d.get("fric_old2", self._fric_prev)
+        # the set predictor's fields (absent in an older checkpoint: the next two steps start
+        # from the set of the extrapolated pressure; the solution is the same to the solver's
+        # tolerance, only its cost differs)
+        self._phi_steps = int(d.get("phi_steps", 0))
+        if "phi_acc" in d:
+            self._phi_acc[:] = d["phi_acc"]
+            self._phi_old[:] = d["phi_old"]
         if self._t_acc is not None:
             # the record of the accepted state, recomputed from it exactly as commit() had it
             t, e, v = self._t_acc, self._e_acc.copy(), self._v_acc.copy()

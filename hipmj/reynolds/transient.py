@@ -36,9 +36,25 @@ the main job this cuts the CG iterations by 40 % at the same sets. CG carries K 
 x (K of each direction comes with its matvec), so the complementarity check's full residual
 needs no extra apply of K.
 
-The eccentricity e enters linearly (through c - e . e_r), so the head position of the step
-follows from the force balance by a Newton iteration on e whose Jacobian (three linear
-solves on the active set) is kept between steps.
+The eccentricity e enters linearly (through c - e . e_r): b(e) = b(0) - a e / (dtheta dphi
+dt) at the interior nodes, a = force_weights (the pressure force F = a^T p). So the step's
+pressure and its head position solve one problem (solve_balanced): the complementarity
+problem with the force balance a^T p = F as an equality constraint, e its Lagrange
+multiplier,
+
+    M p + a mu = b(0),   a^T p = F,   p >= 0 (with the cavitation complementarity),   e = mu dtheta dphi dt,
+
+by the same active-set loop around a projected flexible PCG (Gould, Hribar & Nocedal 2001):
+each preconditioned residual is projected in the V-cycle's metric onto a^T z = 0 (V a, three
+V-cycles per active set; (a^T V a)^-1 a 3 x 3), the multiplier step taken off the residual.
+It replaces the Newton iteration on e around `solve` (one solve per step instead of 2.8,
+none of the Jacobian's three solves): over one walking cycle on 128 x 128, 5 685 CG
+iterations and 1 751 active-set passes against 11 354 and 3 305 (docs/bench_gait.md).
+Its active-set loop remembers, within one solve, the nodes that were freed and came out
+negative again: those are freed again only by a residual above the pass's CG tolerance
+(below it the sign is the CG's error, and with e moving with the set such a node otherwise
+flips for ever); the others by a residual above the solve's final tolerance. `solve` and
+`force_jacobian` (the Newton path, the inertial mode's stages, the mixed step) stay.
 
 Units SI; grid frame; all per-node work in numba.
 """
@@ -299,16 +315,17 @@ def dot_masked(n, a, b, fixed):
 
 
 @njit(cache=True)
-def active_set_update(n_i, n_j, x, r, fixed):
+def active_set_update(n_i, n_j, x, r, fixed, release_above=0.0):
     """Primal-dual active-set step of the complementarity problem p >= 0, r = b - M p <= 0
     where p = 0: a free node that came out negative is fixed at 0, a fixed node whose
-    residual would push it positive is freed. Returns the number of changes."""
+    residual would push it positive (r > release_above) is freed. Returns the number of
+    changes."""
     changes = 0
     for i in range(1, n_i - 1):
         for j in range(1, n_j - 1):
             idx = i * n_j + j
             if fixed[idx]:
-                if r[idx] > 0.0:
+                if r[idx] > release_above:
                     fixed[idx] = False
                     changes += 1
             elif x[idx] < 0.0:
@@ -316,6 +333,89 @@ def active_set_update(n_i, n_j, x, r, fixed):
                 x[idx] = 0.0
                 changes += 1
     return changes
+
+
+@njit(cache=True)
+def constraint_columns(n_i, n_j, fw, fixed, aT):
+    """aT[k] = fw[:, k] (the pressure-force weights, m^2) at the free interior nodes, 0 at the
+    rim and the fixed nodes: the balanced step's constraint a^T p = F."""
+    for i in range(n_i):
+        for j in range(n_j):
+            idx = i * n_j + j
+            free = not (i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1 or fixed[idx])
+            for k in range(3):
+                aT[k, idx] = fw[idx, k] if free else 0.0
+
+
+@njit(cache=True)
+def columns_dot(aT, x, out):
+    """out = a^T x (3,)."""
+    for k in range(3):
+        out[k] = 0.0
+    for m in range(x.shape[0]):
+        out[0] += aT[0, m] * x[m]
+        out[1] += aT[1, m] * x[m]
+        out[2] += aT[2, m] * x[m]
+
+
+@njit(cache=True)
+def project_balance(aT, YT, Ginv, r, z, fixed, mu, t):
+    """The balanced CG's projection in the preconditioner's metric (z = V r on entry): u =
+    (a^T V a)^-1 a^T z, then z -= V a u, r -= a u, mu += u (so that z = V r again and
+    a^T z = 0: the direction stays on the force constraint); returns |r|^2 over the free nodes."""
+    columns_dot(aT, z, t)
+    u0 = Ginv[0, 0] * t[0] + Ginv[0, 1] * t[1] + Ginv[0, 2] * t[2]
+    u1 = Ginv[1, 0] * t[0] + Ginv[1, 1] * t[1] + Ginv[1, 2] * t[2]
+    u2 = Ginv[2, 0] * t[0] + Ginv[2, 1] * t[1] + Ginv[2, 2] * t[2]
+    mu[0] += u0
+    mu[1] += u1
+    mu[2] += u2
+    rr = 0.0
+    for m in range(r.shape[0]):
+        z[m] -= YT[0, m] * u0 + YT[1, m] * u1 + YT[2, m] * u2
+        r[m] -= aT[0, m] * u0 + aT[1, m] * u1 + aT[2, m] * u2
+        if not fixed[m]:
+            rr += r[m] * r[m]
+    return rr
+
+
+@njit(cache=True)
+def active_set_update_sticky(n_i, n_j, x, r, fixed, released, flipped, release_above, flipped_above):
+    """active_set_update with a memory over one solve: a node freed (released) that comes out
+    negative again is marked flipped, and a flipped node is freed again only by a residual
+    above flipped_above (the others: above release_above). Returns the number of changes."""
+    changes = 0
+    for i in range(1, n_i - 1):
+        for j in range(1, n_j - 1):
+            idx = i * n_j + j
+            if fixed[idx]:
+                if r[idx] > (flipped_above if flipped[idx] else release_above):
+                    fixed[idx] = False
+                    released[idx] = True
+                    changes += 1
+            elif x[idx] < 0.0:
+                fixed[idx] = True
+                x[idx] = 0.0
+                if released[idx]:
+                    flipped[idx] = True
+                changes += 1
+    return changes
+
+
+@njit(cache=True)
+def signed_pressure(n_i, n_j, aE, aW, aN, aS, creact, p, r, fixed, out):
+    """out = p at the free nodes, r / M_kk at the fixed ones (Pa; r = b - M p <= 0 there: the
+    pressure the node would take, freed alone, negative), 0 on the rim: a field that is
+    continuous across the cavitation boundary and crosses zero on it."""
+    for i in range(n_i):
+        for j in range(n_j):
+            idx = i * n_j + j
+            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
+                out[idx] = 0.0
+            elif fixed[idx]:
+                out[idx] = r[idx] / (aE[idx] + aW[idx] + aN[idx] + aS[idx] + creact[idx])
+            else:
+                out[idx] = p[idx]
 
 
 class StepSolveError(SolverError):
@@ -417,6 +517,16 @@ class TransientFilmStep:
                 ct[:-1] *= np.minimum(f[:-1], f[1:])
                 self._SK_phi[o:o + li * lj] = cp.ravel()
                 self._SK_theta[o:o + li * lj] = ct.ravel()
+        # the balanced solve (solve_balanced): the constraint columns a (the force weights on
+        # the free nodes), V a, (a^T V a)^-1, the multiplier mu (N / m^2 per Pa... : b - M p = a mu)
+        self._aT, self._YT = np.zeros((3, n0)), np.zeros((3, n0))
+        self._Ginv = np.zeros((3, 3))
+        self.balance_mu = np.zeros(3)
+        self._t3 = np.zeros(3)
+        self._col = np.zeros(n0)
+        self._res_e = np.zeros(n0)
+        self._e_per_mu = 0.0
+        self._released, self._flipped = np.zeros(n0, np.bool_), np.zeros(n0, np.bool_)
         self.h_prev = np.zeros(n0)    # h_n at the finest nodes (m)
         self.f0 = np.zeros(n0)        # -wedge on h_n
         self.f_scale = 1.0
@@ -432,6 +542,9 @@ class TransientFilmStep:
         s, g, op = self.s, self.g, self.op
         n0 = self.n0
         self.dt = float(dt)
+        # b(e) = b(0) + S e . e_r / dt = b(0) - a e / (dtheta dphi dt) at the interior nodes
+        # (a = force_weights = -Rc^2 sin(theta) dtheta dphi e_r there): e = mu dtheta dphi dt
+        self._e_per_mu = float(g.dtheta[0] * g.dphi[0]) * self.dt
         s.p[:n0] = p_n if load_n is None else load_n
         fl = s.film
         for l in range(g.levels):
@@ -587,6 +700,134 @@ class TransientFilmStep:
                 if cur <= tol:
                     self.solves += 1
                     return its
+                cur = tol
+        raise StepSolveError(f"the cavitated set did not settle in {self.max_active_set} active-set iterations")
+
+    # ------------------------------------------------------------------ the balanced solve
+    #: solve_balanced works on this step's unknowns (the mixed step's block unknowns do not)
+    BALANCED = True
+
+    def begin_balanced(self, fixed):
+        """Before a balanced CG solve on this fixed mask: the finest factorisation (begin_cg),
+        the constraint columns a on the free nodes, V a (three V-cycles) and (a^T V a)^-1
+        (measured over a cycle at 64 x 64: V a kept from an earlier set of the solve costs 2.3x the
+        CG iterations, the Euclidean projection (a alone) 1.9x over 0.4 s at 128 x 128)."""
+        self.begin_cg(fixed)
+        self._fixed_cur = fixed
+        constraint_columns(self.ni, self.nj, self.force_weights, fixed, self._aT)
+        for k in range(3):
+            self._col[:] = self._aT[k]
+            self.precondition(self._col, self._YT[k])
+        G = self._aT @ self._YT.T
+        G = 0.5 * (G + G.T)
+        d = np.sqrt(np.abs(np.diag(G)))
+        if not np.all(d > 0.0) or np.linalg.cond(G / np.outer(d, d)) > 1e12:
+            raise StepSolveError("the force constraint of the balanced step is singular on this cavitated set "
+                                 "(too few free nodes to carry the load)")
+        self._Ginv[:] = np.linalg.inv(G)
+
+    def cg_balanced(self, b0, x, fixed, force, target, restart=False):
+        """Projected flexible PCG for the step with the force balance as a constraint: M x =
+        b0 - a mu on the free interior nodes with a^T x = force (a: the force weights there;
+        mu: the multiplier, in balance_mu), from the given x, to the residual 2-norm `target`
+        of b0 - a mu - M x; returns the iterations. Each preconditioned residual is projected in
+        the V-cycle's metric onto a^T z = 0 (Gould, Hribar & Nocedal 2001, with their residual
+        update: the projection's multiplier step comes off r), so every direction keeps the
+        force; x is first moved onto it along V a. restart: x, `fixed` and `force` are those the
+        last cg_balanced left (no apply, no refactorisation)."""
+        n0 = x.shape[0]
+        self._fixed_cur = fixed
+        r, z, zold, pv, q = self.cg_work
+        if restart:
+            self.restart_residual(x, q, fixed)
+        else:
+            self.begin_balanced(fixed)
+            self.free_nodes(x, fixed)
+            columns_dot(self._aT, x, self._t3)
+            x += self._YT.T @ (self._Ginv @ (np.asarray(force, float) - self._t3))
+            self.free_nodes(x, fixed)
+            self.start_residual(x, q, fixed)
+        np.subtract(b0, q, out=r)
+        self.free_nodes(r, fixed)
+        mu = self.balance_mu
+        mu[:] = 0.0
+        aT, YT, Ginv, t3 = self._aT, self._YT, self._Ginv, self._t3
+        self.precondition(r, z)
+        rr = project_balance(aT, YT, Ginv, r, z, fixed, mu, t3)
+        if math.sqrt(rr) <= target:
+            return 0
+        pv[:] = z
+        rz = dot_masked(n0, r, z, fixed)
+        for it in range(1, self.max_cg + 1):
+            self.matvec(pv, q, fixed)
+            al = rz / dot_masked(n0, pv, q, fixed)
+            self.update_iterate(al, pv, q, x, r, fixed)
+            z, zold = zold, z
+            self.precondition(r, z)
+            rr = project_balance(aT, YT, Ginv, r, z, fixed, mu, t3)
+            if math.sqrt(rr) <= target:
+                self.cg_iterations += it
+                return it
+            rz_new, rzold = dot2_masked(n0, r, z, zold, fixed)
+            beta = (rz_new - rzold) / rz   # Polak-Ribiere: flexible
+            rz = rz_new
+            cg_direction(beta, z, pv)
+        self.cg_iterations += self.max_cg
+        raise StepSolveError(f"conjugate gradients did not reach the residual {target:.3e} in {self.max_cg} "
+                             f"iterations (residual {math.sqrt(rr):.3e})")
+
+    def signed_field(self, p, out):
+        """After a solve: the pressure p (Pa) at the free nodes and r / M_kk (Pa, <= 0) at the
+        cavitated ones (signed_pressure); extrapolated in time it predicts the next step's
+        cavitated set (solve_balanced's `predicted`)."""
+        s = self.s
+        signed_pressure(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self.creact, p, self._q, self.fixed, out)
+        return out
+
+    def solve_balanced(self, force, p, tol: float | None = None, predicted=None):
+        """The pressure and the head position of the step together: the complementarity
+        problem with the pressure force fixed, force_weights.T p = force (N, grid frame; the
+        caller's -(friction + load)). p (Pa, finest nodes): warm start in, solution out.
+        Returns the head position e (m, grid frame) of the step's end. The head position is
+        the constraint's multiplier (b(e) = b(0) - a e / (dtheta dphi dt)), so one projected
+        CG per active set replaces the Newton iteration on e around `solve` (its three
+        Jacobian solves and its 2.8 solves per step)."""
+        tol = self.cg_tol if tol is None else tol
+        force = np.asarray(force, float)
+        b0 = self.rhs(np.zeros(3), self._res)
+        fixed = self.fixed
+        if predicted is None:
+            np.logical_and(p <= 0.0, self.interior, out=fixed)
+        else:
+            np.logical_and(predicted <= 0.0, self.interior, out=fixed)
+            p[fixed] = 0.0
+        cur = max(tol, self.set_tol)
+        held = False
+        s = self.s
+        self._released[:] = False
+        self._flipped[:] = False
+        for k in range(self.max_active_set):
+            target = cur * self.f_scale
+            self.cg_balanced(b0, p, fixed, force, target, restart=held)
+            e = self.balance_mu * self._e_per_mu
+            b = self.rhs(e, self._res_e)
+            combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, p,
+                             self._q, self._fixed_work)
+            r = self._q
+            np.subtract(b, r, out=r)
+            self.active_set_iterations += 1
+            # a fixed node is freed by a residual above the solve's final tolerance; one that
+            # was freed and came out negative again only by a residual above the pass's CG
+            # tolerance: below it the sign is the CG's error, and with e moving with the set
+            # such a node otherwise flips between the two states (measured: 3 of 72 steps on
+            # 64 x 64 never settled with no threshold; with the pass's tolerance for every
+            # node the loose passes left 20-40 nodes of the settled set to the tight ones)
+            held = active_set_update_sticky(self.ni, self.nj, p, r, fixed, self._released, self._flipped,
+                                            tol * self.f_scale, target) == 0
+            if held:
+                if cur <= tol:
+                    self.solves += 1
+                    return e
                 cur = tol
         raise StepSolveError(f"the cavitated set did not settle in {self.max_active_set} active-set iterations")
 

@@ -231,6 +231,10 @@ class MixedFilmStep(TransientFilmStep):
     a_n) sets it), which the surfaces deform under beside p and which pressure_force counts.
     """
 
+    #: the balanced solve is the smooth step's (its unknowns are p alone): the Newton on e here
+    BALANCED = False
+
+
     def __init__(self, solver, gt, **kw):
         super().__init__(solver, **kw)
         n0, ntot = self.n0, int(self.g.node_offset[-1])
