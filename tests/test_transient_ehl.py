@@ -463,7 +463,8 @@ def test_sticky_active_set_update_frees_a_node_that_flipped_only_above_the_loose
     """transient.active_set_update_sticky on a 3 x 4 interior: a fixed node is freed by a
     residual above release_above; a node freed earlier in the solve that came out negative
     is fixed again and marked flipped, and is then freed only by a residual above
-    flipped_above; a free node that stays positive is left as it is."""
+    flipped_above; a free node that stays positive is left as it is. It returns the changes and
+    how many of them fixed a node."""
     from hipmj.reynolds.transient import active_set_update_sticky
     ni, nj = 5, 6
     n = ni * nj
@@ -473,13 +474,13 @@ def test_sticky_active_set_update_frees_a_node_that_flipped_only_above_the_loose
     fixed[[a, b]] = True
     r[a], r[b] = 2e-3, 5e-4                 # a above 1e-3, b below
     x[c] = 1.0
-    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 1
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == (1, 0)
     assert not fixed[a] and released[a] and fixed[b] and not fixed[c]
     x[a] = -1e-9                             # the freed node comes out negative
-    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 1
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == (1, 1)
     assert fixed[a] and flipped[a] and x[a] == 0.0
     r[a] = 2e-2                              # above release_above, below flipped_above: held
-    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 0
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == (0, 0)
     r[a] = 0.2
-    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == 1
+    assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == (1, 0)
     assert not fixed[a]

@@ -383,8 +383,10 @@ def project_balance(aT, YT, Ginv, r, z, fixed, mu, t):
 def active_set_update_sticky(n_i, n_j, x, r, fixed, released, flipped, release_above, flipped_above):
     """active_set_update with a memory over one solve: a node freed (released) that comes out
     negative again is marked flipped, and a flipped node is freed again only by a residual
-    above flipped_above (the others: above release_above). Returns the number of changes."""
+    above flipped_above (the others: above release_above). Returns (changes, of which
+    fixed)."""
     changes = 0
+    fixed_now = 0
     for i in range(1, n_i - 1):
         for j in range(1, n_j - 1):
             idx = i * n_j + j
@@ -399,7 +401,8 @@ def active_set_update_sticky(n_i, n_j, x, r, fixed, released, flipped, release_a
                 if released[idx]:
                     flipped[idx] = True
                 changes += 1
-    return changes
+                fixed_now += 1
+    return changes, fixed_now
 
 
 @njit(cache=True)
@@ -726,7 +729,7 @@ class TransientFilmStep:
                                  "(too few free nodes to carry the load)")
         self._Ginv[:] = np.linalg.inv(G)
 
-    def cg_balanced(self, b0, x, fixed, force, target, restart=False):
+    def cg_balanced(self, b0, x, fixed, force, target, restart=False, kept=False):
         """Projected flexible PCG for the step with the force balance as a constraint: M x =
         b0 - a mu on the free interior nodes with a^T x = force (a: the force weights there;
         mu: the multiplier, in balance_mu), from the given x, to the residual 2-norm `target`
@@ -734,11 +737,16 @@ class TransientFilmStep:
         the V-cycle's metric onto a^T z = 0 (Gould, Hribar & Nocedal 2001, with their residual
         update: the projection's multiplier step comes off r), so every direction keeps the
         force; x is first moved onto it along V a. restart: x, `fixed` and `force` are those the
-        last cg_balanced left (no apply, no refactorisation)."""
+        last cg_balanced left (no apply, no refactorisation). kept: x and `force` are, the set
+        only freed nodes (x = 0 there): the new factorisation and V a, but K x carried (no
+        apply) and x already on the constraint."""
         n0 = x.shape[0]
         self._fixed_cur = fixed
         r, z, zold, pv, q = self.cg_work
         if restart:
+            self.restart_residual(x, q, fixed)
+        elif kept:
+            self.begin_balanced(fixed)
             self.restart_residual(x, q, fixed)
         else:
             self.begin_balanced(fixed)
@@ -806,9 +814,10 @@ class TransientFilmStep:
         s = self.s
         self._released[:] = False
         self._flipped[:] = False
+        kept = False
         for k in range(self.max_active_set):
             target = cur * self.f_scale
-            self.cg_balanced(b0, p, fixed, force, target, restart=held)
+            self.cg_balanced(b0, p, fixed, force, target, restart=held, kept=kept)
             e = self.balance_mu * self._e_per_mu
             b = self.rhs(e, self._res_e)
             combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, p,
@@ -822,8 +831,10 @@ class TransientFilmStep:
             # such a node otherwise flips between the two states (measured: 3 of 72 steps on
             # 64 x 64 never settled with no threshold; with the pass's tolerance for every
             # node the loose passes left 20-40 nodes of the settled set to the tight ones)
-            held = active_set_update_sticky(self.ni, self.nj, p, r, fixed, self._released, self._flipped,
-                                            tol * self.f_scale, target) == 0
+            changes, fixed_now = active_set_update_sticky(self.ni, self.nj, p, r, fixed, self._released,
+                                                          self._flipped, tol * self.f_scale, target)
+            held = changes == 0
+            kept = fixed_now == 0       # only freed nodes: p (and K p) unchanged
             if held:
                 if cur <= tol:
                     self.solves += 1
