@@ -721,8 +721,7 @@ class TransientFilmStep:
         for k in range(3):
             self._col[:] = self._aT[k]
             self.precondition(self._col, self._YT[k])
-        G = self._aT @ self._YT.T
-        G = 0.5 * (G + G.T)
+        G = self._aT @ self._YT.T     # not symmetrised: a^T (z - V a G^-1 a^T z) = 0 exactly for any V
         d = np.sqrt(np.abs(np.diag(G)))
         if not np.all(d > 0.0) or np.linalg.cond(G / np.outer(d, d)) > 1e12:
             raise StepSolveError("the force constraint of the balanced step is singular on this cavitated set "
