@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import os
 import pstats
 import resource
 import sys
@@ -76,6 +77,18 @@ def run_case(preset, overrides, t0, span, profile=False):
     return cfg, out, wall, _cycles[0], prof
 
 
+def numba_kernels():
+    """(file name, function name) of every numba-compiled function of the hipmj modules loaded."""
+    from numba.core.registry import CPUDispatcher
+    out = set()
+    for mod in list(sys.modules.values()):
+        if getattr(mod, "__name__", "").startswith("hipmj") and getattr(mod, "__file__", None):
+            for name, obj in vars(mod).items():
+                if isinstance(obj, CPUDispatcher) and getattr(obj.py_func, "__module__", None) == mod.__name__:
+                    out.add((os.path.basename(mod.__file__), name))
+    return out
+
+
 def profile_table(prof, top=10):
     st = pstats.Stats(prof, stream=io.StringIO())
     total = sum(v[2] for v in st.stats.values())
@@ -84,10 +97,12 @@ def profile_table(prof, top=10):
         lines.append(f"| {name} ({fn.split('/')[-1]}:{line}) | {100 * v[2] / total:.1f} % |")
     # everything outside the film solves: integrator, dynamics, MuJoCo, gait, Python glue
     in_film = sum(v[3] for (fn, line, name), v in st.stats.items()
-                  if (fn.endswith("film.py") or fn.endswith("transient.py")) and name == "solve")
-    in_kernels = sum(v[2] for (fn, line, name), v in st.stats.items() if fn.endswith("kernels.py"))
-    lines.append(f"| *inside the film solves (FilmSolver.solve, TransientFilmStep.solve; cumulative)* | "
-                 f"{100 * in_film / total:.1f} % |")
+                  if (fn.endswith("film.py") and name == "solve")
+                  or (fn.endswith("transient.py") and name in ("solve", "solve_balanced")))
+    kernels = numba_kernels()
+    in_kernels = sum(v[2] for (fn, line, name), v in st.stats.items() if (os.path.basename(fn), name) in kernels)
+    lines.append(f"| *inside the film solves (FilmSolver.solve, TransientFilmStep.solve and solve_balanced; "
+                 f"cumulative)* | {100 * in_film / total:.1f} % |")
     lines.append(f"| *of which numba kernels* | {100 * in_kernels / total:.1f} % |")
     lines.append(f"| *outside the film solves (integrator, MuJoCo, dynamics, gait)* | {100 * (1 - in_film / total):.1f} % |")
     return "\n".join(lines)

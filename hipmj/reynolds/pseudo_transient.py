@@ -27,7 +27,7 @@ Two problems:
   is that of the deformation alone.
 * `balance` (the `hipmj equilibrium` steady load balance): every step also solves the
   force balance F_pressure(p_{k+1}) + F_friction + W = 0 for its head position e_{k+1}
-  (the massless mode's Newton on e around the step's solve, dF/de from force_jacobian,
+  (a Newton on e around the step's solve, the massless mode's reference step, dF/de from force_jacobian,
   Broyden updates between refreshes; the friction lagged by one step and balanced again
   at the end), so the pseudo-time is the squeeze-film approach of the loaded head to its
   steady balance; it ends when the steady residual is below the solver tolerance and the
