@@ -315,17 +315,16 @@ def dot_masked(n, a, b, fixed):
 
 
 @njit(cache=True)
-def active_set_update(n_i, n_j, x, r, fixed, release_above=0.0):
+def active_set_update(n_i, n_j, x, r, fixed):
     """Primal-dual active-set step of the complementarity problem p >= 0, r = b - M p <= 0
     where p = 0: a free node that came out negative is fixed at 0, a fixed node whose
-    residual would push it positive (r > release_above) is freed. Returns the number of
-    changes."""
+    residual would push it positive is freed. Returns the number of changes."""
     changes = 0
     for i in range(1, n_i - 1):
         for j in range(1, n_j - 1):
             idx = i * n_j + j
             if fixed[idx]:
-                if r[idx] > release_above:
+                if r[idx] > 0.0:
                     fixed[idx] = False
                     changes += 1
             elif x[idx] < 0.0:
@@ -644,9 +643,8 @@ class TransientFilmStep:
         fixed ones), from the given x, to the residual 2-norm `target`; returns the iterations.
         restart: x and `fixed` are those the last cg left (restart_residual: no apply, no
         refactorisation)."""
-        n0 = x.shape[0]          # the unknowns (the mixed step's are blocks, transient_mixed)
         self._fixed_cur = fixed
-        r, z, zold, pv, q = self.cg_work
+        r, q = self.cg_work[0], self.cg_work[4]
         if restart:
             self.restart_residual(x, q, fixed)
         else:
@@ -655,26 +653,56 @@ class TransientFilmStep:
             self.start_residual(x, q, fixed)
         np.subtract(b, q, out=r)
         self.free_nodes(r, fixed)
-        if math.sqrt(dot_masked(n0, r, r, fixed)) <= target:
+        return self._iterate(x, fixed, target, False)
+
+    def _iterate(self, x, fixed, target, balanced):
+        """The flexible PCG iterations of `cg` and `cg_balanced` from the residual in
+        cg_work's r; balanced: every preconditioned residual projected onto the force
+        constraint (project_balance, which also takes the multiplier step off r), the
+        convergence checked after it. Returns the iterations."""
+        n0 = x.shape[0]          # the unknowns (the mixed step's are blocks, transient_mixed)
+        r, z, zold, pv, q = self.cg_work
+        aT, YT, Ginv, mu, t3 = self._aT, self._YT, self._Ginv, self.balance_mu, self._t3
+        if balanced:
+            self.precondition(r, z)
+            rr = project_balance(aT, YT, Ginv, r, z, fixed, mu, t3)
+        else:
+            rr = dot_masked(n0, r, r, fixed)
+        if math.sqrt(rr) <= target:
             return 0
-        self.precondition(r, z)
+        if not balanced:
+            self.precondition(r, z)
         pv[:] = z
         rz = dot_masked(n0, r, z, fixed)
         for it in range(1, self.max_cg + 1):
             self.matvec(pv, q, fixed)
             al = rz / dot_masked(n0, pv, q, fixed)
-            if math.sqrt(self.update_iterate(al, pv, q, x, r, fixed)) <= target:
+            rr = self.update_iterate(al, pv, q, x, r, fixed)
+            z, zold = zold, z
+            if balanced:
+                self.precondition(r, z)
+                rr = project_balance(aT, YT, Ginv, r, z, fixed, mu, t3)
+            if math.sqrt(rr) <= target:
                 self.cg_iterations += it
                 return it
-            z, zold = zold, z
-            self.precondition(r, z)
+            if not balanced:
+                self.precondition(r, z)
             rz_new, rzold = dot2_masked(n0, r, z, zold, fixed)
             beta = (rz_new - rzold) / rz   # Polak-Ribiere: flexible
             rz = rz_new
             cg_direction(beta, z, pv)
         self.cg_iterations += self.max_cg
         raise StepSolveError(f"conjugate gradients did not reach the residual {target:.3e} in {self.max_cg} "
-                             f"iterations (residual {math.sqrt(dot_masked(n0, r, r, fixed)):.3e})")
+                             f"iterations (residual {math.sqrt(rr):.3e})")
+
+    def full_residual(self, b, p):
+        """r = b - M p at all interior nodes (0 on the rim, where b and M p are 0), with the
+        K p that the last CG carried along (no apply); r is cg_work's q."""
+        s = self.s
+        combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, p,
+                         self._q, self._fixed_work)
+        np.subtract(b, self._q, out=self._q)
+        return self._q
 
     def solve(self, e, p, tol: float | None = None):
         """The complementarity problem at head position e (m): p (Pa, finest nodes, warm
@@ -691,12 +719,7 @@ class TransientFilmStep:
         held = False
         for k in range(self.max_active_set):
             its += self.cg(b, p, fixed, cur * self.f_scale, restart=held)
-            # the full residual at all interior nodes (K p carried along by cg)
-            s = self.s
-            combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, p,
-                             self._q, self._fixed_work)
-            r = self._q
-            np.subtract(b, r, out=r)        # 0 - 0 on the rim (b and M p are 0 there)
+            r = self.full_residual(b, p)
             self.active_set_iterations += 1
             held = active_set_update(self.ni, self.nj, p, r, fixed) == 0
             if held:
@@ -739,9 +762,8 @@ class TransientFilmStep:
         last cg_balanced left (no apply, no refactorisation). kept: x and `force` are, the set
         only freed nodes (x = 0 there): the new factorisation and V a, but K x carried (no
         apply) and x already on the constraint."""
-        n0 = x.shape[0]
         self._fixed_cur = fixed
-        r, z, zold, pv, q = self.cg_work
+        r, q = self.cg_work[0], self.cg_work[4]
         if restart:
             self.restart_residual(x, q, fixed)
         elif kept:
@@ -756,32 +778,8 @@ class TransientFilmStep:
             self.start_residual(x, q, fixed)
         np.subtract(b0, q, out=r)
         self.free_nodes(r, fixed)
-        mu = self.balance_mu
-        mu[:] = 0.0
-        aT, YT, Ginv, t3 = self._aT, self._YT, self._Ginv, self._t3
-        self.precondition(r, z)
-        rr = project_balance(aT, YT, Ginv, r, z, fixed, mu, t3)
-        if math.sqrt(rr) <= target:
-            return 0
-        pv[:] = z
-        rz = dot_masked(n0, r, z, fixed)
-        for it in range(1, self.max_cg + 1):
-            self.matvec(pv, q, fixed)
-            al = rz / dot_masked(n0, pv, q, fixed)
-            self.update_iterate(al, pv, q, x, r, fixed)
-            z, zold = zold, z
-            self.precondition(r, z)
-            rr = project_balance(aT, YT, Ginv, r, z, fixed, mu, t3)
-            if math.sqrt(rr) <= target:
-                self.cg_iterations += it
-                return it
-            rz_new, rzold = dot2_masked(n0, r, z, zold, fixed)
-            beta = (rz_new - rzold) / rz   # Polak-Ribiere: flexible
-            rz = rz_new
-            cg_direction(beta, z, pv)
-        self.cg_iterations += self.max_cg
-        raise StepSolveError(f"conjugate gradients did not reach the residual {target:.3e} in {self.max_cg} "
-                             f"iterations (residual {math.sqrt(rr):.3e})")
+        self.balance_mu[:] = 0.0
+        return self._iterate(x, fixed, target, True)
 
     def signed_field(self, p, out):
         """After a solve: the pressure p (Pa) at the free nodes and r / M_kk (Pa, <= 0) at the
@@ -810,7 +808,6 @@ class TransientFilmStep:
             p[fixed] = 0.0
         cur = max(tol, self.set_tol)
         held = False
-        s = self.s
         self._released[:] = False
         self._flipped[:] = False
         kept = False
@@ -818,11 +815,7 @@ class TransientFilmStep:
             target = cur * self.f_scale
             self.cg_balanced(b0, p, fixed, force, target, restart=held, kept=kept)
             e = self.balance_mu * self._e_per_mu
-            b = self.rhs(e, self._res_e)
-            combine_operator(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self._zero, self.S_over_dt, self._kx, p,
-                             self._q, self._fixed_work)
-            r = self._q
-            np.subtract(b, r, out=r)
+            r = self.full_residual(self.rhs(e, self._res_e), p)
             self.active_set_iterations += 1
             # a fixed node is freed by a residual above the solve's final tolerance; one that
             # was freed and came out negative again only by a residual above the pass's CG
