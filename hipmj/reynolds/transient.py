@@ -358,6 +358,13 @@ def columns_dot(aT, x, out):
 
 
 @njit(cache=True)
+def add_columns(YT, u, x):
+    """x += Y u (Y = YT.T, n x 3), in place."""
+    for m in range(x.shape[0]):
+        x[m] += YT[0, m] * u[0] + YT[1, m] * u[1] + YT[2, m] * u[2]
+
+
+@njit(cache=True)
 def project_balance(aT, YT, Ginv, r, z, fixed, mu, t):
     """The balanced CG's projection in the preconditioner's metric (z = V r on entry): u =
     (a^T V a)^-1 a^T z, then z -= V a u, r -= a u, mu += u (so that z = V r again and
@@ -773,7 +780,7 @@ class TransientFilmStep:
             self.begin_balanced(fixed)
             self.free_nodes(x, fixed)
             columns_dot(self._aT, x, self._t3)
-            x += self._YT.T @ (self._Ginv @ (np.asarray(force, float) - self._t3))
+            add_columns(self._YT, self._Ginv @ (force - self._t3), x)
             self.free_nodes(x, fixed)
             self.start_residual(x, q, fixed)
         np.subtract(b0, q, out=r)
@@ -805,7 +812,7 @@ class TransientFilmStep:
             np.logical_and(p <= 0.0, self.interior, out=fixed)
         else:
             np.logical_and(predicted <= 0.0, self.interior, out=fixed)
-            p[fixed] = 0.0
+            np.putmask(p, fixed, 0.0)
         cur = max(tol, self.set_tol)
         held = False
         self._released[:] = False
