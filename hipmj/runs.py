@@ -736,8 +736,12 @@ def compare(cfg: RunConfig | None, out_dir, models=None, force: bool = False,
     else:
         from .simulate import prepare
         check_inputs_outside(Path(out_dir), cfg)
-        # set-up (gait, model, the first model's initial state) fails here, before any folder exists
-        prepare(dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=models[0])), t_end_s=t_end_s)
+        # set-up (gait, model, the first model's initial state where its solve can reject the
+        # input) fails here, before any folder exists; the massless elastic start cannot (it
+        # falls back), so its solve is left to the model processes (8.7 s of the main job's
+        # wall time at 128 x 128)
+        prepare(dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=models[0])), t_end_s=t_end_s,
+                initial="checks")
         out = prepare_results_dir(out_dir, force=force)
         write_text_atomic(out / "config.toml", cfg.to_toml())
         jobs = []

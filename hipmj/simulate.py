@@ -76,6 +76,33 @@ def _load_source(cfg: RunConfig) -> tuple[str, str]:
     return "initial.mode", "the bundled gait cycle"
 
 
+_GIVEN = "or set initial.mode = 'given' with initial.e_um (um) inside the clearance"
+
+
+def start_solve_rejects_input(cfg: RunConfig) -> bool:
+    """Whether the initial state's steady solve can reject the input (a load the film cannot
+    carry: a ConfigError). False for a given state and for the massless mode on elastic
+    surfaces, whose start falls back to the Jin, Dowson & Fisher film where no steady
+    balance is found (`initial_state`): a caller that checks the input before its results
+    folder exists (hipmj.runs.compare) then needs only `check_start`, not the solve."""
+    return cfg.initial.mode != "given" and not (cfg.dynamics.mode == "massless"
+                                                 and cfg.bearing.deformation_model != "none")
+
+
+def check_start(cfg: RunConfig, loading: Loading, t0: float):
+    """The initial state's checks that need no film solve: with initial.mode = 'equilibrium'
+    the head must rotate at t0 (without sliding no steady film carries the load), else a
+    ConfigError naming the load's source and a fix."""
+    if cfg.initial.mode == "given":
+        return
+    field_, src = _load_source(cfg)
+    if not np.any(loading.omega(t0) != 0.0):
+        raise ConfigError(field_, f"the head does not rotate at run.t_start_s = {format_time_s(t0)} in {src} "
+                          "(no angle columns, or a still pose): without sliding no steady film carries the load, "
+                          "so initial.mode = 'equilibrium' has no solution",
+                          f"add Flexion/Abduction/Rotation columns (deg) to the gait file, {_GIVEN}")
+
+
 def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: HipModel, t0: float):
     """(e0, v0) in the grid frame for the config's initial-state mode. A steady balance
     that does not exist (no rotation, a load the film cannot carry) is a ConfigError
@@ -88,15 +115,10 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
         if ini.frame == "anatomical":
             e0, v0 = loading.to_grid(e0), loading.to_grid(v0)
         return e0, v0
+    check_start(cfg, loading, t0)
     W = loading.load(t0) + hip.head_mass() * np.array(hip.gravity)
     omega = loading.omega(t0)
     field_, src = _load_source(cfg)
-    given = "or set initial.mode = 'given' with initial.e_um (um) inside the clearance"
-    if not np.any(omega != 0.0):
-        raise ConfigError(field_, f"the head does not rotate at run.t_start_s = {format_time_s(t0)} in {src} "
-                          "(no angle columns, or a still pose): without sliding no steady film carries the load, "
-                          "so initial.mode = 'equilibrium' has no solution",
-                          f"add Flexion/Abduction/Rotation columns (deg) to the gait file, {given}")
     # the steady solve differentiates the film force: it uses the tight single-solve tolerance
     # the run's contact model carries its share of the steady load too
     steady = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, cfg.film.velocity_model, False,
@@ -120,7 +142,7 @@ def initial_state(cfg: RunConfig, loading: Loading, solver: FilmSolver, hip: Hip
         raise ConfigError(field_, f"no steady film balance for the load of {float(np.linalg.norm(W)):.4g} N at "
                           f"run.t_start_s = {format_time_s(t0)} from {src} (head mass {hip.head_mass():g} kg): {ex}",
                           "check the gait file's force unit and body weight (a walking load peaks at 1.5-4 kN), "
-                          f"dynamics.head_mass_kg, or refine the grid; {given}") from None
+                          f"dynamics.head_mass_kg, or refine the grid; {_GIVEN}") from None
     return eq.e_m, np.zeros(3)
 
 
@@ -161,11 +183,13 @@ class Prepared:
 
 
 def prepare(cfg: RunConfig, model_path=None, t_end_s: float | None = None, loading=None,
-            initial: bool = True) -> Prepared:
+            initial: bool | str = True) -> Prepared:
     """Everything before the first step, with every check that bad input can fail: the
     gait file, the model, the time span against the clock's resolution, and (initial) the
-    initial state, solved here. Raises ConfigError/GaitDataError/ModelError; a caller that
-    runs this before creating its results folder leaves nothing behind on bad input."""
+    initial state, solved here. initial = "checks": the initial state's checks, and its
+    solve only where that can reject the input (`start_solve_rejects_input`; e0, v0 are
+    None otherwise). Raises ConfigError/GaitDataError/ModelError; a caller that runs this
+    before creating its results folder leaves nothing behind on bad input."""
     from .config import time_resolution_check
     if (cfg.film.squeeze and cfg.bearing.deformation_model != "none"
             and cfg.dynamics.mode not in ("massless", "inertial")):
@@ -199,7 +223,9 @@ def prepare(cfg: RunConfig, model_path=None, t_end_s: float | None = None, loadi
         raise ConfigError(field_, f"the run from run.t_start_s = {format_time_s(t0)} to {format_time_s(t_end)} "
                           "would make no step", "give an end time after run.t_start_s")
     e0 = v0 = None
-    if initial:
+    if initial == "checks" and not start_solve_rejects_input(cfg):
+        check_start(cfg, loading, t0)
+    elif initial:
         e0, v0 = initial_state(cfg, loading, solver, hip, t0)
     return Prepared(loading, solver, hip, dyn, t0, t_end, e0, v0)
 

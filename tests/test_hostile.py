@@ -171,15 +171,18 @@ def test_disk_full_while_plotting_is_output_failed_not_completed(tmp_path, monke
     assert on_disk["steps"] > 0                       # what the run computed is kept
 
 
-def test_setup_error_leaves_no_folder_and_names_the_gait_file(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_setup_error_leaves_no_folder_and_names_the_gait_file(tmp_path, monkeypatch, capsys, command):
     """An OrthoLoad file without angle columns: the head does not rotate, no steady film
-    exists for initial.mode = 'equilibrium'; exit 2 naming gait.file and a fix, no folder."""
+    exists for initial.mode = 'equilibrium'; exit 2 naming gait.file and a fix, no folder.
+    compare checks the elastic massless start without its steady solve
+    (simulate.check_start), and rejects it all the same."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "o.txt").write_text("Time\tFx\tFy\tFz\n" + "".join(f"{k * 0.1:.1f}\t30\t-5\t-250\n" for k in range(11)))
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rc = main(["run", "--out", "out", "--no-progress", "--set", 'gait.file="o.txt"',
+        rc = main([command, "--out", "out", "--no-progress", "--set", 'gait.file="o.txt"',
                    "--set", 'gait.format="orthoload"', "--set", "grid.n_theta=16", "--set", "grid.n_phi=16"])
     err = capsys.readouterr().err
     assert rc == 2 and err.startswith("hipmj: error: gait.file: the head does not rotate"), err

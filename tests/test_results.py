@@ -239,3 +239,20 @@ def test_rerun_recording_holds_the_head_eccentricity_at_each_field(tmp_path):
     if exe is not None:
         out = subprocess.run([exe, "rrd", "verify", str(tmp_path / "r" / "run.rrd")], capture_output=True, text=True)
         assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_compare_model_folder_equals_the_single_run(tmp_path):
+    """A `compare` model folder holds the same time series (bit for bit) as `hipmj run` of that
+    model: on the massless elastic default the compare leaves the initial steady solve to the
+    model's own run (hipmj.simulate.check_start before the folder exists), which starts from
+    the same state as the single run; the run moves the head by nanometres (e changes)."""
+    from dataclasses import replace
+    from hipmj.runs import compare
+    cfg = load_config(overrides=("grid.n_theta=16", "grid.n_phi=16", "output.rerun=false", "output.plots=false"))
+    assert cfg.dynamics.mode == "massless" and cfg.bearing.material == "mom"
+    compare(cfg, tmp_path / "cmp", models=("modified",), progress=False, parallel=False, t_end_s=0.004)
+    run_to_folder(replace(cfg, film=replace(cfg.film, velocity_model="modified")), tmp_path / "run",
+                  progress=False, t_end_s=0.004)
+    a = read_series(tmp_path / "cmp" / "modified" / "series.csv")
+    assert len(a["time_s"]) > 2 and np.ptp(a["e_x_um"]) > 1e-4
+    assert (tmp_path / "cmp" / "modified" / "series.csv").read_bytes() == (tmp_path / "run" / "series.csv").read_bytes()
