@@ -738,8 +738,7 @@ def compare(cfg: RunConfig | None, out_dir, models=None, force: bool = False,
         check_inputs_outside(Path(out_dir), cfg)
         # set-up (gait, model, the first model's initial state where its solve can reject the
         # input) fails here, before any folder exists; the massless elastic start cannot (it
-        # falls back), so its solve is left to the model processes (8.7 s of the main job's
-        # wall time at 128 x 128)
+        # falls back), so its solve is left to the model processes, which run side by side
         prepare(dc_replace(cfg, film=dc_replace(cfg.film, velocity_model=models[0])), t_end_s=t_end_s,
                 initial="checks")
         out = prepare_results_dir(out_dir, force=force)

@@ -31,8 +31,8 @@ from .model import HipModel, load_model
 from .records import RECORD_DTYPE, StageRecord
 from .reynolds.modifiers import flow_factor_model
 
-__all__ = ["simulate", "build", "prepare", "Prepared", "end_time", "initial_state", "check_start", "start_solve_rejects_input", "RunOutcome", "Loading",
-           "ConstantLoading"]
+__all__ = ["simulate", "build", "prepare", "Prepared", "end_time", "initial_state", "check_start",
+           "start_solve_rejects_input", "RunOutcome", "Loading", "ConstantLoading"]
 
 
 # ----------------------------------------------------------------------------- the run
