@@ -711,6 +711,18 @@ class TransientFilmStep:
         np.subtract(b, self._q, out=self._q)
         return self._q
 
+    def _next_pass_tolerance(self, held, cur, tol):
+        """The inexact active set of `solve` and `solve_balanced`: the passes run CG to the
+        looser set_tol until the set holds, then to tol, and the set is checked again.
+        Returns the next pass's relative CG tolerance, or None when the set held at tol (the
+        solve is done; counted in `solves`)."""
+        if not held:
+            return cur
+        if cur <= tol:
+            self.solves += 1
+            return None
+        return tol
+
     def solve(self, e, p, tol: float | None = None):
         """The complementarity problem at head position e (m): p (Pa, finest nodes, warm
         start in, solution out, 0 at the rim and where cavitated), to the relative residual
@@ -729,11 +741,9 @@ class TransientFilmStep:
             r = self.full_residual(b, p)
             self.active_set_iterations += 1
             held = active_set_update(self.ni, self.nj, p, r, fixed) == 0
-            if held:
-                if cur <= tol:
-                    self.solves += 1
-                    return its
-                cur = tol
+            cur = self._next_pass_tolerance(held, cur, tol)
+            if cur is None:
+                return its
         raise StepSolveError(f"the cavitated set did not settle in {self.max_active_set} active-set iterations")
 
     # ------------------------------------------------------------------ the balanced solve
@@ -834,11 +844,9 @@ class TransientFilmStep:
                                                           self._flipped, tol * self.f_scale, target)
             held = changes == 0
             kept = fixed_now == 0       # only freed nodes: p (and K p) unchanged
-            if held:
-                if cur <= tol:
-                    self.solves += 1
-                    return e
-                cur = tol
+            cur = self._next_pass_tolerance(held, cur, tol)
+            if cur is None:
+                return e
         raise StepSolveError(f"the cavitated set did not settle in {self.max_active_set} active-set iterations")
 
     def force_jacobian(self, fixed=None):
