@@ -484,3 +484,83 @@ def test_sticky_active_set_update_frees_a_node_that_flipped_only_above_the_loose
     r[a] = 0.2
     assert active_set_update_sticky(ni, nj, x, r, fixed, released, flipped, 1e-3, 1e-1) == (1, 0)
     assert not fixed[a]
+
+
+def _line_lcp_psor(L, c, sweeps=20000):
+    """q >= 0, L q - c >= 0, q (L q - c) = 0 for a small M-matrix L: projected Gauss-Seidel to
+    convergence (the reference of the release prediction's line solves)."""
+    q = np.zeros(len(c))
+    for _ in range(sweeps):
+        for j in range(len(c)):
+            q[j] = max(0.0, q[j] + (c[j] - L[j] @ q) / L[j, j])
+    return q
+
+
+def test_release_prediction_solves_decoupled_lines_exactly():
+    """transient.predict_released: with no coupling between the lines (aE = aW = cth = 0) the
+    projected line sweep is the exact complementarity solution of each line, (A + K5)(q - p)
+    = r where q > 0, q = 0 where the residual stays <= 0. On a 7 x 12 grid with a random
+    pressure on part of each row and a random residual, the nodes it frees are exactly the
+    fixed nodes where the line solution (projected Gauss-Seidel to convergence) is positive,
+    except a flipped node, which it never frees; it returns their number."""
+    from hipmj.reynolds.transient import predict_released
+    ni, nj = 7, 12
+    n = ni * nj
+    rng = np.random.default_rng(11)
+    aN, aS, creact = rng.random(n) + 0.5, rng.random(n) + 0.5, 0.2 * rng.random(n)
+    cphi = 0.1 * rng.random(n)
+    zero = np.zeros(n)
+    interior = np.zeros((ni, nj), bool)
+    interior[1:-1, 1:-1] = True
+    interior = interior.ravel()
+    fixed = interior & (rng.random(n) < 0.6)
+    p = np.where(interior & ~fixed, rng.random(n), 0.0)
+    r = rng.standard_normal(n) * interior
+    expect = np.zeros(n, bool)
+    for i in range(1, ni - 1):
+        js = np.arange(1, nj - 1)
+        k = i * nj + js
+        m = len(js)
+        L = np.diag(aN[k] + aS[k] + creact[k])
+        for a in range(m - 1):
+            L[a, a + 1] = cphi[k[a]] - aN[k[a]]
+            L[a + 1, a] = cphi[k[a + 1]] - aS[k[a + 1]]
+        q = _line_lcp_psor(L, r[k] + L @ p[k])
+        expect[k] = fixed[k] & (q > 1e-12)
+    assert 3 < expect.sum() < fixed.sum()                   # the case frees some, not all
+    flipped = np.zeros(n, bool)
+    flipped[np.flatnonzero(expect)[0]] = True
+    out, delta = np.zeros(n, bool), np.zeros(n)
+    work = (np.zeros(nj, np.bool_), np.zeros(nj), np.zeros(nj), np.zeros(nj))
+    count = predict_released(ni, nj, zero, zero, aN, aS, creact, cphi, zero, p, r, fixed, flipped, 0.0, 1,
+                             delta, *work, out)
+    assert np.array_equal(out, expect & ~flipped)
+    assert count == int((expect & ~flipped).sum())
+
+
+def test_release_prediction_keeps_the_balanced_step(steady, monkeypatch):
+    """The balanced solve of the 1.5 -> 2 kN load step (dt 1 ms) with the release prediction
+    (transient.RELEASE_SWEEPS = 2, the default; it frees nodes) and without it (0): the same
+    head position to 1e-6 of the distance the head moves, the same pressure to 1e-5 of pmax
+    and the same cavitated set. The prediction only changes the path of the active set: on
+    this isolated 500 N jump it takes more passes (measured on 32 x 32: 9 against 7), over the
+    gait fewer (26 % over the main job's first 2.4 s on 128 x 128, docs/bench_gait.md)."""
+    import hipmj.reynolds.transient as tr
+    cfg, solver, eq = steady
+    p_eq = solver.pressure.ravel().copy()
+    force = -(W0 * 2000.0 / 1500.0 + eq.film.friction_N)
+    out = {}
+    for sweeps in (0, 2):
+        monkeypatch.setattr(tr, "RELEASE_SWEEPS", sweeps)
+        T = TransientFilmStep(solver)
+        T.prepare(eq.e_m, np.zeros(3), OMEGA, p_eq, 1e-3)
+        p = p_eq.copy()
+        e = T.solve_balanced(force, p)
+        out[sweeps] = (e, p, T.active_set_iterations, T.predicted_releases)
+    (e0, p0, n0, r0), (e2, p2, n2, r2) = out[0], out[2]
+    moved = float(np.linalg.norm(e0 - eq.e_m))
+    assert moved > 50e-9
+    assert float(np.linalg.norm(e2 - e0)) < 1e-6 * moved
+    assert np.abs(p2 - p0).max() < 1e-5 * p0.max()
+    assert np.array_equal(p2 > 0.0, p0 > 0.0)
+    assert r0 == 0 and r2 > 0

@@ -79,21 +79,39 @@ THETA_COUPLING = True
 #: the largest share of the diagonal the four neighbour influences may have in a row (they
 #: are scaled down to it where K's are larger: 1.18 on square cells, 1.43 near the poles)
 NEIGHBOUR_SHARE = 0.9
+#: projected line Gauss-Seidel sweeps of the release prediction after an active-set pass that
+#: changed the set (predict_released; 0: off). The cavitation boundary otherwise advances by
+#: about one node per pass along the rows next to the rim poles, where the film carries
+#: 1-100 Pa against the contact's 1e7 (one solve took 24 passes on 64 x 64); with 2 sweeps the
+#: main job's first 2.4 s on 128 x 128 take 26 % fewer passes and 18 % fewer CG iterations
+#: (docs/bench_gait.md, session 10)
+RELEASE_SWEEPS = 2
 
 
 # --------------------------------------------------------------------------- kernels
+#: The 2-D kernels below index one row at a time through views (x[base:base + n_j]) with
+#: loop indices that are provably non-negative: numba then drops its negative-index
+#: wraparound test and LLVM vectorises the row loops (residual_into 0.55 -> 0.09 ms at
+#: 129 x 129, docs/bench_gait.md, session 10). The arithmetic is that of the flat-index
+#: form, operation for operation (the same results bit for bit).
 @njit(cache=True)
 def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
     """y = (A + diag(creact)) x on the interior nodes of a level, 0 on the rim."""
-    for i in range(n_i):
-        for j in range(n_j):
-            idx = o + i * n_j + j
-            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
-                y[idx] = 0.0
-                continue
-            y[idx] = ((aE[idx] + aW[idx] + aN[idx] + aS[idx] + creact[idx]) * x[idx]
-                      - aE[idx] * x[idx + n_j] - aW[idx] * x[idx - n_j]
-                      - aN[idx] * x[idx + 1] - aS[idx] * x[idx - 1])
+    for j in range(n_j):
+        y[o + j] = 0.0
+        y[o + (n_i - 1) * n_j + j] = 0.0
+    for i in range(1, n_i - 1):
+        base = o + i * n_j
+        e, w, nn, s = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j]
+        c = creact[base:base + n_j]
+        xc, xe, xw = x[base:base + n_j], x[base + n_j:base + 2 * n_j], x[base - n_j:base]
+        yr = y[base:base + n_j]
+        yr[0] = 0.0
+        yr[n_j - 1] = 0.0
+        for j in range(1, n_j - 1):
+            yr[j] = ((e[j] + w[j] + nn[j] + s[j] + c[j]) * xc[j]
+                     - e[j] * xe[j] - w[j] * xw[j]
+                     - nn[j] * xc[j + 1] - s[j] * xc[j - 1])
 
 
 @njit(cache=True)
@@ -106,25 +124,28 @@ def line_factor(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, fixed, use_fixed, lo,
     all levels (node offsets), written on the interior nodes."""
     for i in range(1, n_i - 1):
         base = o + i * n_j
+        e, w, nn, s = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j]
+        c, cp = creact[base:base + n_j], cphi[base:base + n_j]
+        fx = fixed[base:base + n_j] if use_fixed else fixed[0:0]
+        lor, invr, upr = lo[base:base + n_j], inv[base:base + n_j], up[base:base + n_j]
         up_prev = 0.0
         for j in range(1, n_j - 1):
-            idx = base + j
-            if use_fixed and fixed[idx]:
+            if use_fixed and fx[j]:
                 dg, l_, hi = 1.0, 0.0, 0.0
             else:
-                dg = aE[idx] + aW[idx] + aN[idx] + aS[idx] + creact[idx]
-                l_ = cphi[idx] - aS[idx] if j > 1 else 0.0
-                hi = cphi[idx] - aN[idx] if j < n_j - 2 else 0.0
+                dg = e[j] + w[j] + nn[j] + s[j] + c[j]
+                l_ = cp[j] - s[j] if j > 1 else 0.0
+                hi = cp[j] - nn[j] if j < n_j - 2 else 0.0
                 if use_fixed:
-                    if j > 1 and fixed[idx - 1]:
+                    if j > 1 and fx[j - 1]:
                         l_ = 0.0
-                    if j < n_j - 2 and fixed[idx + 1]:
+                    if j < n_j - 2 and fx[j + 1]:
                         hi = 0.0
             d = 1.0 / (dg - l_ * up_prev)
-            lo[idx] = l_ * d
-            inv[idx] = d
+            lor[j] = l_ * d
+            invr[j] = d
             up_prev = hi * d
-            up[idx] = up_prev
+            upr[j] = up_prev
 
 
 @njit(cache=True)
@@ -136,20 +157,24 @@ def line_gs(o, n_i, n_j, aE, aW, cth, x, b, fixed, use_fixed, reverse, lo, inv, 
     for ii in range(1, n_i - 1):
         i = n_i - 1 - ii if reverse else ii
         base = o + i * n_j
+        e, w, ct, ctm = aE[base:base + n_j], aW[base:base + n_j], cth[base:base + n_j], cth[base - n_j:base]
+        xc, xe, xw = x[base:base + n_j], x[base + n_j:base + 2 * n_j], x[base - n_j:base]
+        bb = b[base:base + n_j]
+        fx = fixed[base:base + n_j] if use_fixed else fixed[0:0]
+        lor, invr, upr = lo[base:base + n_j], inv[base:base + n_j], up[base:base + n_j]
         d = 0.0
         for j in range(1, n_j - 1):
-            idx = base + j
-            if use_fixed and fixed[idx]:
+            if use_fixed and fx[j]:
                 rhs = 0.0
             else:
-                rhs = b[idx] + (aE[idx] - cth[idx]) * x[idx + n_j] + (aW[idx] - cth[idx - n_j]) * x[idx - n_j]
-            d = rhs * inv[idx] - lo[idx] * d      # one multiply-add on the recurrence
+                rhs = bb[j] + (e[j] - ct[j]) * xe[j] + (w[j] - ctm[j]) * xw[j]
+            d = rhs * invr[j] - lor[j] * d      # one multiply-add on the recurrence
             dp[j] = d
         xn = dp[n_j - 2]
-        x[base + n_j - 2] = xn
+        xc[n_j - 2] = xn
         for j in range(n_j - 3, 0, -1):
-            xn = dp[j] - up[base + j] * xn
-            x[base + j] = xn
+            xn = dp[j] - upr[j] * xn
+            xc[j] = xn
 
 
 @njit(cache=True)
@@ -157,25 +182,41 @@ def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, x, b, r):
     """r = b - (A + diag(creact) + cphi T + cth T_theta) x on the interior (T: the along-phi
     neighbours; cth[idx]: the face between rows i and i + 1 at node idx of row i), 0 on the
     rim."""
-    apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, r)   # 0 on the rim
+    for j in range(n_j):
+        r[o + j] = 0.0
+        r[o + (n_i - 1) * n_j + j] = 0.0
     for i in range(1, n_i - 1):
+        base = o + i * n_j
+        e, w, nn, s = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j]
+        c, cp, ct, ctm = creact[base:base + n_j], cphi[base:base + n_j], cth[base:base + n_j], cth[base - n_j:base]
+        xc, xe, xw = x[base:base + n_j], x[base + n_j:base + 2 * n_j], x[base - n_j:base]
+        bb, rr = b[base:base + n_j], r[base:base + n_j]
+        rr[0] = 0.0
+        rr[n_j - 1] = 0.0
         for j in range(1, n_j - 1):
-            idx = o + i * n_j + j
-            r[idx] = (b[idx] - r[idx] - cphi[idx] * (x[idx + 1] + x[idx - 1])
-                      - cth[idx] * x[idx + n_j] - cth[idx - n_j] * x[idx - n_j])
+            ax = ((e[j] + w[j] + nn[j] + s[j] + c[j]) * xc[j]
+                  - e[j] * xe[j] - w[j] * xw[j]
+                  - nn[j] * xc[j + 1] - s[j] * xc[j - 1])
+            rr[j] = (bb[j] - ax - cp[j] * (xc[j + 1] + xc[j - 1])
+                     - ct[j] * xe[j] - ctm[j] * xw[j])
 
 
 @njit(cache=True)
 def restrict_full_weighting(oF, njF, oC, niC, njC, rF, bC):
-    for I in range(niC):
-        for J in range(njC):
-            iC = oC + I * njC + J
-            if I == 0 or J == 0 or I == niC - 1 or J == njC - 1:
-                bC[iC] = 0.0
-                continue
-            iF = oF + (2 * I) * njF + 2 * J
-            bC[iC] = (4.0 * rF[iF] + 2.0 * (rF[iF - 1] + rF[iF + 1] + rF[iF - njF] + rF[iF + njF])
-                      + rF[iF - njF - 1] + rF[iF - njF + 1] + rF[iF + njF - 1] + rF[iF + njF + 1]) / 16.0
+    """bC = full weighting of rF on the interior coarse nodes, 0 on the coarse rim."""
+    for J in range(njC):
+        bC[oC + J] = 0.0
+        bC[oC + (niC - 1) * njC + J] = 0.0
+    for I in range(1, niC - 1):
+        bc = bC[oC + I * njC:oC + (I + 1) * njC]
+        f0 = oF + (2 * I) * njF
+        rc, rm, rp = rF[f0:f0 + njF], rF[f0 - njF:f0], rF[f0 + njF:f0 + 2 * njF]
+        bc[0] = 0.0
+        bc[njC - 1] = 0.0
+        for J in range(1, njC - 1):
+            j = 2 * J
+            bc[J] = (4.0 * rc[j] + 2.0 * (rc[j - 1] + rc[j + 1] + rm[j] + rp[j])
+                     + rm[j - 1] + rm[j + 1] + rp[j - 1] + rp[j + 1]) / 16.0
 
 
 @njit(cache=True)
@@ -184,21 +225,25 @@ def prolong_add(oC, njC, oF, niF, njF, x, fixed, use_fixed):
     for i in range(1, niF - 1):
         I0 = i // 2
         wi = 0.5 * (i % 2)
+        c0 = oC + I0 * njC
+        x0 = x[c0:c0 + njC]
+        x1 = x[c0 + njC:c0 + 2 * njC] if wi > 0.0 else x0
+        base = oF + i * njF
+        xf = x[base:base + njF]
+        fx = fixed[base:base + njF] if use_fixed else fixed[0:0]
         for j in range(1, njF - 1):
-            idx = oF + i * njF + j
-            if use_fixed and fixed[idx]:
+            if use_fixed and fx[j]:
                 continue
             J0 = j // 2
             wj = 0.5 * (j % 2)
-            a00 = oC + I0 * njC + J0
-            val = (1.0 - wi) * (1.0 - wj) * x[a00]
+            val = (1.0 - wi) * (1.0 - wj) * x0[J0]
             if wj > 0.0:
-                val += (1.0 - wi) * wj * x[a00 + 1]
+                val += (1.0 - wi) * wj * x0[J0 + 1]
             if wi > 0.0:
-                val += wi * (1.0 - wj) * x[a00 + njC]
+                val += wi * (1.0 - wj) * x1[J0]
                 if wj > 0.0:
-                    val += wi * wj * x[a00 + njC + 1]
-            x[idx] += val
+                    val += wi * wj * x1[J0 + 1]
+            xf[j] += val
 
 
 @njit(cache=True)
@@ -412,6 +457,90 @@ def active_set_update_sticky(n_i, n_j, x, r, fixed, released, flipped, release_a
 
 
 @njit(cache=True)
+def predict_released(n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, p, r, fixed, flipped, release_above, sweeps,
+                     delta, act, rhs, cc, dd, out):
+    """The fixed nodes the next active-set pass should free as well: `sweeps` projected line
+    Gauss-Seidel sweeps (lines along phi, alternating direction) of the preconditioner's local
+    operator (A + diag(creact) + cphi T + cth T_theta, the V-cycle's finest level) on the
+    correction delta of the pass's pressure p (Pa), (A + K5) delta = r (r = b - M p, the
+    pass's full residual), with p + delta >= 0. Each line is solved as a 1-D complementarity
+    problem (primal-dual active set from the current fixed set: a line node is held at p +
+    delta = 0 until its residual exceeds release_above). out = True at the fixed, not
+    flipped, interior nodes where p + delta > 0 (a prediction only: the pass that follows
+    checks every node against the exact residual). Returns their number. delta (n0,), act,
+    rhs, cc, dd (n_j,) workspace."""
+    for k in range(n_i * n_j):
+        delta[k] = 0.0
+        out[k] = False
+    for sw in range(sweeps):
+        for ii in range(1, n_i - 1):
+            i = ii if sw % 2 == 0 else n_i - 1 - ii
+            base = i * n_j
+            e, w, nn, s = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j]
+            c, cp, ct, ctm = creact[base:base + n_j], cphi[base:base + n_j], cth[base:base + n_j], cth[base - n_j:base]
+            pr, rr, fx = p[base:base + n_j], r[base:base + n_j], fixed[base:base + n_j]
+            dl, de, dw = delta[base:base + n_j], delta[base + n_j:base + 2 * n_j], delta[base - n_j:base]
+            for j in range(1, n_j - 1):
+                rhs[j] = rr[j] + (e[j] - ct[j]) * de[j] + (w[j] - ctm[j]) * dw[j]
+                act[j] = fx[j] if sw == 0 else pr[j] + dl[j] <= 0.0
+            for it in range(n_j):
+                # Thomas on the line, the held nodes at delta = -p (identity rows)
+                cprev = 0.0
+                dprev = 0.0
+                for j in range(1, n_j - 1):
+                    if act[j]:
+                        cc[j] = 0.0
+                        dd[j] = -pr[j]
+                        cprev = 0.0
+                        dprev = dd[j]
+                        continue
+                    lo = cp[j] - s[j] if j > 1 else 0.0
+                    hi = cp[j] - nn[j] if j < n_j - 2 else 0.0
+                    q = rhs[j]
+                    if j > 1 and act[j - 1]:
+                        q += lo * pr[j - 1]
+                        lo = 0.0
+                    if j < n_j - 2 and act[j + 1]:
+                        q += hi * pr[j + 1]
+                        hi = 0.0
+                    den = e[j] + w[j] + nn[j] + s[j] + c[j] - lo * cprev
+                    cc[j] = hi / den
+                    dd[j] = (q - lo * dprev) / den
+                    cprev = cc[j]
+                    dprev = dd[j]
+                x = 0.0
+                for j in range(n_j - 2, 0, -1):
+                    x = dd[j] - cc[j] * x
+                    dl[j] = x
+                changed = False
+                for j in range(1, n_j - 1):
+                    if not act[j]:
+                        if pr[j] + dl[j] < 0.0:
+                            act[j] = True
+                            changed = True
+                    elif not (fx[j] and flipped[base + j]):
+                        res = rhs[j] - (e[j] + w[j] + nn[j] + s[j] + c[j]) * dl[j]
+                        if j > 1:
+                            res -= (cp[j] - s[j]) * dl[j - 1]
+                        if j < n_j - 2:
+                            res -= (cp[j] - nn[j]) * dl[j + 1]
+                        if res > release_above:
+                            act[j] = False
+                            changed = True
+                if not changed:
+                    break
+    count = 0
+    for i in range(1, n_i - 1):
+        base = i * n_j
+        for j in range(1, n_j - 1):
+            k = base + j
+            if fixed[k] and not flipped[k] and p[k] + delta[k] > 0.0:
+                out[k] = True
+                count += 1
+    return count
+
+
+@njit(cache=True)
 def signed_pressure(n_i, n_j, aE, aW, aN, aS, creact, p, r, fixed, out):
     """out = p at the free nodes, r / M_kk at the fixed ones (Pa; r = b - M p <= 0 there: the
     pressure the node would take, freed alone, negative), 0 on the rim: a field that is
@@ -536,6 +665,11 @@ class TransientFilmStep:
         self._res_e = np.zeros(n0)
         self._e_per_mu = 0.0
         self._released, self._flipped = np.zeros(n0, np.bool_), np.zeros(n0, np.bool_)
+        # predict_released's workspace and its result
+        self._delta, self._predicted_free = np.zeros(n0), np.zeros(n0, np.bool_)
+        self._line_work = (np.zeros(nj, np.bool_), np.zeros(nj), np.zeros(nj), np.zeros(nj))
+        #: nodes freed by the release prediction (counter)
+        self.predicted_releases = 0
         self.h_prev = np.zeros(n0)    # h_n at the finest nodes (m)
         self.f0 = np.zeros(n0)        # -wedge on h_n
         self.f_scale = 1.0
@@ -806,6 +940,20 @@ class TransientFilmStep:
         signed_pressure(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self.creact, p, self._q, self.fixed, out)
         return out
 
+    def _release_predicted(self, p, r, fixed, release_above):
+        """Frees the fixed nodes predict_released expects to carry pressure after the pass's
+        changes (marked released, like the nodes the residual freed); returns their number."""
+        s = self.s
+        act, rhs, cc, dd = self._line_work
+        n = predict_released(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self.creact, self.cphi, self.cth, p, r, fixed,
+                             self._flipped, release_above, RELEASE_SWEEPS, self._delta, act, rhs, cc, dd,
+                             self._predicted_free)
+        if n:
+            fixed[self._predicted_free] = False
+            self._released[self._predicted_free] = True
+            self.predicted_releases += n
+        return n
+
     def solve_balanced(self, force, p, tol: float | None = None, predicted=None):
         """The pressure and the head position of the step together: the complementarity
         problem with the pressure force fixed, force_weights.T p = force (N, grid frame; the
@@ -842,6 +990,8 @@ class TransientFilmStep:
             # node the loose passes left 20-40 nodes of the settled set to the tight ones)
             changes, fixed_now = active_set_update_sticky(self.ni, self.nj, p, r, fixed, self._released,
                                                           self._flipped, tol * self.f_scale, target)
+            if changes and RELEASE_SWEEPS:
+                changes += self._release_predicted(p, r, fixed, tol * self.f_scale)
             held = changes == 0
             kept = fixed_now == 0       # only freed nodes: p (and K p) unchanged
             cur = self._next_pass_tolerance(held, cur, tol)
