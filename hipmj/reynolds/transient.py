@@ -94,6 +94,15 @@ RELEASE_SWEEPS = 2
 #: wraparound test and LLVM vectorises the row loops (residual_into 0.55 -> 0.09 ms at
 #: 129 x 129, docs/bench_gait.md, session 10). The arithmetic is that of the flat-index
 #: form, operation for operation (the same results bit for bit).
+@njit(cache=True, inline="always")
+def _operator_row(e, w, nn, s, c, xc, xe, xw, j):
+    """(A + diag(creact)) x at node j of a row (views of the row's coefficients, of x on it and
+    on its two theta neighbours)."""
+    return ((e[j] + w[j] + nn[j] + s[j] + c[j]) * xc[j]
+            - e[j] * xe[j] - w[j] * xw[j]
+            - nn[j] * xc[j + 1] - s[j] * xc[j - 1])
+
+
 @njit(cache=True)
 def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
     """y = (A + diag(creact)) x on the interior nodes of a level, 0 on the rim."""
@@ -109,9 +118,7 @@ def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
         yr[0] = 0.0
         yr[n_j - 1] = 0.0
         for j in range(1, n_j - 1):
-            yr[j] = ((e[j] + w[j] + nn[j] + s[j] + c[j]) * xc[j]
-                     - e[j] * xe[j] - w[j] * xw[j]
-                     - nn[j] * xc[j + 1] - s[j] * xc[j - 1])
+            yr[j] = _operator_row(e, w, nn, s, c, xc, xe, xw, j)
 
 
 @njit(cache=True)
@@ -194,9 +201,7 @@ def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, x, b, r):
         rr[0] = 0.0
         rr[n_j - 1] = 0.0
         for j in range(1, n_j - 1):
-            ax = ((e[j] + w[j] + nn[j] + s[j] + c[j]) * xc[j]
-                  - e[j] * xe[j] - w[j] * xw[j]
-                  - nn[j] * xc[j + 1] - s[j] * xc[j - 1])
+            ax = _operator_row(e, w, nn, s, c, xc, xe, xw, j)
             rr[j] = (bb[j] - ax - cp[j] * (xc[j + 1] + xc[j - 1])
                      - ct[j] * xe[j] - ctm[j] * xw[j])
 
