@@ -53,30 +53,37 @@ def fill_film_level(l, ni, nj, noff, toff, poff, st, ct, sth, cth, sp, cp, sph, 
     o = noff[l]
     ot = toff[l]
     op = poff[l]
+    cpl, spl, cphl, sphl = cp[op:op + n_j], sp[op:op + n_j], cph[op:op + n_j], sph[op:op + n_j]
     for i in range(n_i):
         s = st[ot + i]
         cti = ct[ot + i]
+        base = o + i * n_j
+        # the row through views (no wraparound test; the flat-index arithmetic unchanged)
+        hn_r, dh_r, hth_r, hph_r = h_node[base:base + n_j], dhdt[base:base + n_j], h_th[base:base + n_j], h_ph[base:base + n_j]
+        wr = w[base:base + n_j] if has_w else w[0:0]
+        wn = w[base + n_j:base + 2 * n_j] if has_w and i < n_i - 1 else w[0:0]
+        last_row = i == n_i - 1
+        sE = sth[ot + i] if not last_row else 0.0
+        cE = cth[ot + i] if not last_row else 0.0
         for j in range(n_j):
-            idx = o + i * n_j + j
-            erx = s * cp[op + j]
-            ery = s * sp[op + j]
+            erx = s * cpl[j]
+            ery = s * spl[j]
             erz = cti
             hn = c - (ex * erx + ey * ery + ez * erz)
             if has_w:
-                hn += w[idx]
-            h_node[idx] = hn
-            dhdt[idx] = -(vx * erx + vy * ery + vz * erz)
-            if i < n_i - 1:
-                sE = sth[ot + i]
-                hE = c - (ex * sE * cp[op + j] + ey * sE * sp[op + j] + ez * cth[ot + i])
+                hn += wr[j]
+            hn_r[j] = hn
+            dh_r[j] = -(vx * erx + vy * ery + vz * erz)
+            if not last_row:
+                hE = c - (ex * sE * cpl[j] + ey * sE * spl[j] + ez * cE)
                 if has_w:
-                    hE += 0.5 * (w[idx] + w[idx + n_j])
-                h_th[idx] = hE
+                    hE += 0.5 * (wr[j] + wn[j])
+                hth_r[j] = hE
             if j < n_j - 1:
-                hN = c - (ex * s * cph[op + j] + ey * s * sph[op + j] + ez * cti)
+                hN = c - (ex * s * cphl[j] + ey * s * sphl[j] + ez * cti)
                 if has_w:
-                    hN += 0.5 * (w[idx] + w[idx + 1])
-                h_ph[idx] = hN
+                    hN += 0.5 * (wr[j] + wr[j + 1])
+                hph_r[j] = hN
 
 
 @njit(cache=True)
@@ -187,24 +194,40 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
     dp = dph[l]
     cdt = k12 / (dt * dt)
     cdp = k12 / (dp * dp)
-    for i in range(n_i):
+    # rows through views (loop indices provably non-negative: no wraparound test; the
+    # arithmetic of the flat-index form, operation for operation)
+    for i in (0, n_i - 1):
         for j in range(n_j):
             idx = o + i * n_j + j
-            if i == 0 or j == 0 or i == n_i - 1 or j == n_j - 1:
-                aE[idx] = 0.0
-                aW[idx] = 0.0
-                aN[idx] = 0.0
-                aS[idx] = 0.0
-                f0[idx] = 0.0
-                continue
-            s = st[ot + i]
-            sE = sth[ot + i]
-            sW = sth[ot + i - 1]
+            aE[idx] = 0.0
+            aW[idx] = 0.0
+            aN[idx] = 0.0
+            aS[idx] = 0.0
+            f0[idx] = 0.0
+    for i in range(1, n_i - 1):
+        base = o + i * n_j
+        s = st[ot + i]
+        sE = sth[ot + i]
+        sW = sth[ot + i - 1]
+        hth, hthW = h_th[base:base + n_j], h_th[base - n_j:base]
+        hph = h_ph[base:base + n_j]
+        uth, uthW = ut_face[base:base + n_j], ut_face[base - n_j:base]
+        uph = up_face[base:base + n_j]
+        pc_, pE_, pW_ = p[base:base + n_j], p[base + n_j:base + 2 * n_j], p[base - n_j:base]
+        dh = dhdt[base:base + n_j]
+        rE, rW, rN, rS, rf = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j], f0[base:base + n_j]
+        for j in (0, n_j - 1):
+            rE[j] = 0.0
+            rW[j] = 0.0
+            rN[j] = 0.0
+            rS[j] = 0.0
+            rf[j] = 0.0
+        for j in range(1, n_j - 1):
             # the film at the four faces
-            hE = max(h_th[idx], hfloor)
-            hW = max(h_th[idx - n_j], hfloor)
-            hN = max(h_ph[idx], hfloor)
-            hS = max(h_ph[idx - 1], hfloor)
+            hE = max(hth[j], hfloor)
+            hW = max(hthW[j], hfloor)
+            hN = max(hph[j], hfloor)
+            hS = max(hph[j - 1], hfloor)
             # face modifiers of the Poiseuille coefficients (1: the smooth isoviscous film)
             gE = gW = gN = gS = 1.0
             if flow:
@@ -213,19 +236,19 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
                 gN = pressure_flow_factor(hN * inv_sig)
                 gS = pressure_flow_factor(hS * inv_sig)
             if law:
-                pc = p[idx]
-                gE /= viscosity_ratio(law, 0.5 * (pc + p[idx + n_j]), alpha, rg, rZ)
-                gW /= viscosity_ratio(law, 0.5 * (pc + p[idx - n_j]), alpha, rg, rZ)
-                gN /= viscosity_ratio(law, 0.5 * (pc + p[idx + 1]), alpha, rg, rZ)
-                gS /= viscosity_ratio(law, 0.5 * (pc + p[idx - 1]), alpha, rg, rZ)
-            aE[idx] = sE * hE * hE * hE * cdt * gE
-            aW[idx] = sW * hW * hW * hW * cdt * gW
-            aN[idx] = hN * hN * hN * cdp / s * gN
-            aS[idx] = hS * hS * hS * cdp / s * gS
-            utE = ut_face[idx]
-            utW = ut_face[idx - n_j]
-            upN = up_face[idx]
-            upS = up_face[idx - 1]
+                pc = pc_[j]
+                gE /= viscosity_ratio(law, 0.5 * (pc + pE_[j]), alpha, rg, rZ)
+                gW /= viscosity_ratio(law, 0.5 * (pc + pW_[j]), alpha, rg, rZ)
+                gN /= viscosity_ratio(law, 0.5 * (pc + pc_[j + 1]), alpha, rg, rZ)
+                gS /= viscosity_ratio(law, 0.5 * (pc + pc_[j - 1]), alpha, rg, rZ)
+            rE[j] = sE * hE * hE * hE * cdt * gE
+            rW[j] = sW * hW * hW * hW * cdt * gW
+            rN[j] = hN * hN * hN * cdp / s * gN
+            rS[j] = hS * hS * hS * cdp / s * gS
+            utE = uth[j]
+            utW = uthW[j]
+            upN = uph[j]
+            upS = uph[j - 1]
             if flow and shear_m != 0.0:
                 # Patir & Cheng's shear flow: the face's wedge flux carries sigma Vs Phi_s too
                 hE += shear_m * shear_flow_factor(hE * inv_sig)
@@ -235,8 +258,8 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
             rhs = 0.5 * Rc * ((hE * utE * sE - hW * utW * sW) / dt + (hN * upN - hS * upS) / dp)
             if squeeze:
                 # dh/dt = -(V_Ob . e_r): the squeeze term the paper drops
-                rhs += Rc * Rc * s * dhdt[idx]
-            f0[idx] = -rhs
+                rhs += Rc * Rc * s * dh[j]
+            rf[j] = -rhs
 
 
 @njit(cache=True)
@@ -867,12 +890,17 @@ def _line_solve_ehl(o, n_j, i, p, f, aE, aW, aN, aS, gD, gN, gS, cav, omega, rhs
             = f + aE p_E + aW p_W + gS p_{k-1}' + gD p_k' + gN p_{k+1}'     (' = old)."""
     m = n_j - 2
     base = o + i * n_j
+    b1 = base + 1
+    # the row through views (no wraparound test; the flat-index arithmetic unchanged):
+    # node k of the line is row index k + 1
+    fr, eR, wR, nR, sR = f[b1:b1 + m], aE[b1:b1 + m], aW[b1:b1 + m], aN[b1:b1 + m], aS[b1:b1 + m]
+    gDr, gNr, gSr = gD[b1:b1 + m], gN[b1:b1 + m], gS[b1:b1 + m]
+    prow, pE, pW = p[base:base + n_j], p[b1 + n_j:b1 + n_j + m], p[b1 - n_j:b1 - n_j + m]
     nact = 0
     for k in range(m):
-        idx = base + k + 1
-        rhs[k] = (f[idx] + aE[idx] * p[idx + n_j] + aW[idx] * p[idx - n_j]
-                  + gS[idx] * p[idx - 1] + gD[idx] * p[idx] + gN[idx] * p[idx + 1])
-        a = cav and p[idx] <= 0.0
+        rhs[k] = (fr[k] + eR[k] * pE[k] + wR[k] * pW[k]
+                  + gSr[k] * prow[k] + gDr[k] * prow[k + 1] + gNr[k] * prow[k + 2])
+        a = cav and prow[k + 1] <= 0.0
         act[k] = a
         if a:
             nact += 1
@@ -880,16 +908,15 @@ def _line_solve_ehl(o, n_j, i, p, f, aE, aW, aN, aS, gD, gN, gS, cav, omega, rhs
         cprev = 0.0
         dprev = 0.0
         for k in range(m):
-            idx = base + k + 1
             if act[k]:
                 cpr[k] = 0.0
                 dpr[k] = 0.0
                 cprev = 0.0
                 dprev = 0.0
                 continue
-            a_k = gS[idx] - aS[idx] if k > 0 else 0.0
-            c_k = gN[idx] - aN[idx] if k < m - 1 else 0.0
-            inv = 1.0 / (aE[idx] + aW[idx] + aN[idx] + aS[idx] + gD[idx] - a_k * cprev)
+            a_k = gSr[k] - sR[k] if k > 0 else 0.0
+            c_k = gNr[k] - nR[k] if k < m - 1 else 0.0
+            inv = 1.0 / (eR[k] + wR[k] + nR[k] + sR[k] + gDr[k] - a_k * cprev)
             cprev = c_k * inv
             dprev = (rhs[k] - a_k * dprev) * inv
             cpr[k] = cprev
@@ -911,8 +938,7 @@ def _line_solve_ehl(o, n_j, i, p, f, aE, aW, aN, aS, gD, gN, gS, cav, omega, rhs
         xv = x[k]
         if cav and (act[k] or xv < 0.0):
             xv = 0.0
-        idx = base + k + 1
-        p[idx] += omega * (xv - p[idx])
+        prow[k + 1] += omega * (xv - prow[k + 1])
 
 
 @njit(cache=True)
