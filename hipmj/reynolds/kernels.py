@@ -163,6 +163,16 @@ def viscosity_ratio(law, p, alpha, g, Z):
     return 1.0
 
 
+@njit(cache=True, inline="always")
+def _zero_row_coefficients(aE, aW, aN, aS, f0, idx):
+    """A rim node of assemble_level: no coefficients, no right-hand side."""
+    aE[idx] = 0.0
+    aW[idx] = 0.0
+    aN[idx] = 0.0
+    aS[idx] = 0.0
+    f0[idx] = 0.0
+
+
 @njit(cache=True)
 def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut_face, up_face,
                    h_th, h_ph, dhdt, aE, aW, aN, aS, f0, hfloor, p, mods):
@@ -198,12 +208,7 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
     # arithmetic of the flat-index form, operation for operation)
     for i in (0, n_i - 1):
         for j in range(n_j):
-            idx = o + i * n_j + j
-            aE[idx] = 0.0
-            aW[idx] = 0.0
-            aN[idx] = 0.0
-            aS[idx] = 0.0
-            f0[idx] = 0.0
+            _zero_row_coefficients(aE, aW, aN, aS, f0, o + i * n_j + j)
     for i in range(1, n_i - 1):
         base = o + i * n_j
         s = st[ot + i]
@@ -216,12 +221,8 @@ def assemble_level(l, ni, nj, noff, toff, st, sth, dth, dph, Rc, mu, squeeze, ut
         pc_, pE_, pW_ = p[base:base + n_j], p[base + n_j:base + 2 * n_j], p[base - n_j:base]
         dh = dhdt[base:base + n_j]
         rE, rW, rN, rS, rf = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j], f0[base:base + n_j]
-        for j in (0, n_j - 1):
-            rE[j] = 0.0
-            rW[j] = 0.0
-            rN[j] = 0.0
-            rS[j] = 0.0
-            rf[j] = 0.0
+        _zero_row_coefficients(aE, aW, aN, aS, f0, base)
+        _zero_row_coefficients(aE, aW, aN, aS, f0, base + n_j - 1)
         for j in range(1, n_j - 1):
             # the film at the four faces
             hE = max(hth[j], hfloor)
