@@ -500,9 +500,10 @@ def test_release_prediction_solves_decoupled_lines_exactly():
     """transient.predict_released: with no coupling between the lines (aE = aW = cth = 0) the
     projected line sweep is the exact complementarity solution of each line, (A + K5)(q - p)
     = r where q > 0, q = 0 where the residual stays <= 0. On a 7 x 12 grid with a random
-    pressure on part of each row and a random residual, the nodes it frees are exactly the
-    fixed nodes where the line solution (projected Gauss-Seidel to convergence) is positive,
-    except a flipped node, which it never frees; it returns their number."""
+    pressure on part of each row and a random residual, the nodes it frees (in place, marked
+    released; it fixes none) are exactly the fixed nodes where the line solution (projected
+    Gauss-Seidel to convergence) is positive, except a flipped node, which it never frees;
+    it returns their number."""
     from hipmj.reynolds.transient import predict_released
     ni, nj = 7, 12
     n = ni * nj
@@ -530,11 +531,15 @@ def test_release_prediction_solves_decoupled_lines_exactly():
     assert 3 < expect.sum() < fixed.sum()                   # the case frees some, not all
     flipped = np.zeros(n, bool)
     flipped[np.flatnonzero(expect)[0]] = True
-    out, delta = np.zeros(n, bool), np.zeros(n)
+    delta, released = np.zeros(n), np.zeros(n, bool)
     work = (np.zeros(nj, np.bool_), np.zeros(nj), np.zeros(nj), np.zeros(nj))
-    count = predict_released(ni, nj, zero, zero, aN, aS, creact, cphi, zero, p, r, fixed, flipped, 0.0, 1,
-                             delta, *work, out)
-    assert np.array_equal(out, expect & ~flipped)
+    before = fixed.copy()
+    count = predict_released(ni, nj, zero, zero, aN, aS, creact, cphi, zero, p, r, fixed, flipped, released, 0.0, 1,
+                             delta, *work)
+    freed = before & ~fixed
+    assert np.array_equal(freed, expect & ~flipped)
+    assert np.array_equal(released, freed)
+    assert not (fixed & ~before).any()
     assert count == int((expect & ~flipped).sum())
 
 

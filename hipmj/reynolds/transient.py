@@ -462,21 +462,21 @@ def active_set_update_sticky(n_i, n_j, x, r, fixed, released, flipped, release_a
 
 
 @njit(cache=True)
-def predict_released(n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, p, r, fixed, flipped, release_above, sweeps,
-                     delta, act, rhs, cc, dd, out):
+def predict_released(n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, p, r, fixed, flipped, released, release_above,
+                     sweeps, delta, act, rhs, cc, dd):
     """The fixed nodes the next active-set pass should free as well: `sweeps` projected line
     Gauss-Seidel sweeps (lines along phi, alternating direction) of the preconditioner's local
     operator (A + diag(creact) + cphi T + cth T_theta, the V-cycle's finest level) on the
     correction delta of the pass's pressure p (Pa), (A + K5) delta = r (r = b - M p, the
     pass's full residual), with p + delta >= 0. Each line is solved as a 1-D complementarity
     problem (primal-dual active set from the current fixed set: a line node is held at p +
-    delta = 0 until its residual exceeds release_above). out = True at the fixed, not
-    flipped, interior nodes where p + delta > 0 (a prediction only: the pass that follows
-    checks every node against the exact residual). Returns their number. delta (n0,), act,
-    rhs, cc, dd (n_j,) workspace."""
+    delta = 0 until its residual exceeds release_above). The fixed, not flipped, interior
+    nodes where p + delta > 0 are freed in place and marked released, as
+    active_set_update_sticky frees a node (a prediction only: the pass that follows checks
+    every node against the exact residual). Returns their number. delta (n0,), act, rhs, cc,
+    dd (n_j,) workspace."""
     for k in range(n_i * n_j):
         delta[k] = 0.0
-        out[k] = False
     for sw in range(sweeps):
         for ii in range(1, n_i - 1):
             i = ii if sw % 2 == 0 else n_i - 1 - ii
@@ -540,7 +540,8 @@ def predict_released(n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, p, r, fixed, f
         for j in range(1, n_j - 1):
             k = base + j
             if fixed[k] and not flipped[k] and p[k] + delta[k] > 0.0:
-                out[k] = True
+                fixed[k] = False
+                released[k] = True
                 count += 1
     return count
 
@@ -670,8 +671,8 @@ class TransientFilmStep:
         self._res_e = np.zeros(n0)
         self._e_per_mu = 0.0
         self._released, self._flipped = np.zeros(n0, np.bool_), np.zeros(n0, np.bool_)
-        # predict_released's workspace and its result
-        self._delta, self._predicted_free = np.zeros(n0), np.zeros(n0, np.bool_)
+        # predict_released's workspace
+        self._delta = np.zeros(n0)
         self._line_work = (np.zeros(nj, np.bool_), np.zeros(nj), np.zeros(nj), np.zeros(nj))
         #: nodes freed by the release prediction (counter)
         self.predicted_releases = 0
@@ -946,17 +947,15 @@ class TransientFilmStep:
         return out
 
     def _release_predicted(self, p, r, fixed, release_above):
-        """Frees the fixed nodes predict_released expects to carry pressure after the pass's
-        changes (marked released, like the nodes the residual freed); returns their number."""
+        """Frees, in place, the fixed nodes predict_released expects to carry pressure after
+        the pass's changes (marked released, like the nodes the residual freed); returns
+        their number."""
         s = self.s
         act, rhs, cc, dd = self._line_work
         n = predict_released(self.ni, self.nj, s.aE, s.aW, s.aN, s.aS, self.creact, self.cphi, self.cth, p, r, fixed,
-                             self._flipped, release_above, RELEASE_SWEEPS, self._delta, act, rhs, cc, dd,
-                             self._predicted_free)
-        if n:
-            fixed[self._predicted_free] = False
-            self._released[self._predicted_free] = True
-            self.predicted_releases += n
+                             self._flipped, self._released, release_above, RELEASE_SWEEPS, self._delta, act, rhs, cc,
+                             dd)
+        self.predicted_releases += n
         return n
 
     def solve_balanced(self, force, p, tol: float | None = None, predicted=None):
