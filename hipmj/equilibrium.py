@@ -231,6 +231,46 @@ def _radial_guess(solver: FilmSolver, v, omega, W, c: float, penetration_m: floa
     return lo * u
 
 
+def spherical_step(e, step, lam: float) -> np.ndarray:
+    """The trial eccentricity of a Newton step in the head's spherical coordinates: the
+    step's radial part lam (s . e_hat) changes |e|, its tangential part s_t turns e about
+    the cup centre by the angle lam |s_t| / |e| (to first order e + lam s). On elastic
+    surfaces the film is a steep function of |e| (the gap plus the approach, a micrometre)
+    but a slow one of the direction: a straight step of several micrometres along the wall
+    (the attitude of the load) leaves the sphere |e| = const and lands micrometres outside
+    it, where the residual is several times larger."""
+    r = float(np.linalg.norm(e))
+    if r == 0.0:
+        return e + lam * step
+    u = e / r
+    s_r = float(step @ u)
+    s_t = step - s_r * u
+    st = float(np.linalg.norm(s_t))
+    r_new = r + lam * s_r
+    if st == 0.0:
+        return r_new * u
+    ang = lam * st / r
+    return r_new * (np.cos(ang) * u + np.sin(ang) * (s_t / st))
+
+
+def _spherical_jacobian(residual, e, R0, d_radial_m: float) -> np.ndarray:
+    """dR/de (N/m, grid frame) by forward differences along e's own radial and two
+    tangential directions: the radial step d_radial_m on the film's scale, the tangential
+    steps 1e-4 |e| (they turn the load's direction by 1e-4 rad, a force change far above
+    the film solve's tolerance; a step on the film's scale would change the force by less
+    than the solve's error)."""
+    r = float(np.linalg.norm(e))
+    u = e / r
+    t1 = np.cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
+    t1 /= np.linalg.norm(t1)
+    B = np.column_stack((u, t1, np.cross(u, t1)))      # orthonormal, columns u, t1, t2
+    J_local = np.empty((3, 3))
+    for k, d in enumerate((d_radial_m, 1e-4 * r, 1e-4 * r)):
+        Rk, _ = residual(e + d * B[:, k])
+        J_local[:, k] = (Rk - R0) / d
+    return J_local @ B.T
+
+
 def balance_in_clearance(residual, e, R, extra, c: float, tol_N: float, max_iter: int = 60,
                          film_scale_m: float | None = None) -> NewtonResult:
     """The one damped Newton (`hipmj.newton`) for a force balance residual(e) -> (R, extra)
@@ -239,12 +279,15 @@ def balance_in_clearance(residual, e, R, extra, c: float, tol_N: float, max_iter
     no step closing more than 90 % of the remaining radial gap, backtracking that keeps
     |e| < c and treats a failed film solve as a failed try. Elastic surfaces
     (`film_scale_m`: the film plus the deformation, m): that scale replaces the rigid gap
-    and |e| may exceed c (the rigid gap closes by the elastic approach). Raises NewtonFailure."""
+    and |e| may exceed c (the rigid gap closes by the elastic approach), and each step is
+    taken in spherical coordinates (`spherical_step`). Raises NewtonFailure."""
 
     def gap_of(x):
         return film_scale_m if film_scale_m is not None else c - np.linalg.norm(x)
 
     def jacobian(x, R0, _J_prev):
+        if film_scale_m is not None:
+            return _spherical_jacobian(residual, x, R0, 1e-4 * film_scale_m)
         d = 1e-4 * gap_of(x)
         J = np.empty((3, 3))
         for k in range(3):
@@ -258,11 +301,15 @@ def balance_in_clearance(residual, e, R, extra, c: float, tol_N: float, max_iter
         # never let one step close more than 90 % of the remaining radial gap (tangential
         # moves along the wall are not limited)
         gap = gap_of(x)
-        grow = float(np.linalg.norm(x + step)) - float(np.linalg.norm(x))
+        if film_scale_m is None:
+            grow = float(np.linalg.norm(x + step)) - float(np.linalg.norm(x))
+        else:
+            grow = float(step @ x) / float(np.linalg.norm(x))
         return 0.9 * gap / grow if grow > 0.9 * gap else 1.0
 
     newton = DampedNewton(jacobian, max_iter=max_iter, max_halvings=30, decrease=1e-4, min_lam=1e-3,
                           admissible=(lambda x: True) if film_scale_m is not None else
                           (lambda x: np.linalg.norm(x) < c * (1 - 1e-9)), first_lam=first_lam,
+                          retract=spherical_step if film_scale_m is not None else None,
                           trial_errors=(SolverError, FilmRupture))
     return newton.solve(residual, np.asarray(e, float), R, extra, tol_N)

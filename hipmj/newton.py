@@ -7,8 +7,9 @@ dynamics mode (`hipmj.dynamics.massless`: x = de/dt, a Broyden-updated Jacobian 
 between calls and refreshed when Newton stalls or progresses poorly).
 
 Each iteration: the Newton step s = -J^-1 R, then the first of lam = l0, l0/2, l0/4, ...
-(at most `max_halvings` tries) whose trial point is admissible and lowers the residual,
-|R(x + lam s)| < (1 - decrease * lam) |R(x)|, or once lam < min_lam. It stops when
+(at most `max_halvings` tries) whose trial point x_t (x + lam s, or the caller's `retract`)
+is admissible and lowers the residual, |R(x_t)| < (1 - decrease * lam) |R(x)|, or once
+lam < min_lam. It stops when
 |R| <= tol (checked before each iteration). A failure raises `NewtonFailure`, which each
 caller turns into its own error with its own message.
 """
@@ -51,13 +52,15 @@ class DampedNewton:
     by less than half; a singular one is dropped and rebuilt.
     admissible(x) -> bool: trial points outside are halved without evaluating R.
     first_lam(x, s) -> float: the first step length tried (default 1).
+    retract(x, s, lam) -> x_trial: the trial point of step length lam (default x + lam s;
+    it must agree with that to first order in lam s, so that convergence stays quadratic).
     trial_errors: exceptions of the residual at a trial point that count as a failed try.
     """
 
     def __init__(self, jacobian: Callable, *, max_iter: int = 60, max_halvings: int = 30,
                  decrease: float = 1e-4, min_lam: float = 1e-3, broyden: bool = False,
                  admissible: Callable | None = None, first_lam: Callable | None = None,
-                 trial_errors: tuple = ()):
+                 retract: Callable | None = None, trial_errors: tuple = ()):
         self.jacobian = jacobian
         self.max_iter = max_iter
         self.max_halvings = max_halvings
@@ -66,6 +69,7 @@ class DampedNewton:
         self.broyden = broyden
         self.admissible = admissible
         self.first_lam = first_lam
+        self.retract = retract
         self.trial_errors = trial_errors
         self.J: np.ndarray | None = None
 
@@ -91,7 +95,7 @@ class DampedNewton:
                 continue
             lam = 1.0 if self.first_lam is None else self.first_lam(x, step)
             for _ in range(self.max_halvings):
-                xn = x + lam * step
+                xn = x + lam * step if self.retract is None else self.retract(x, step, lam)
                 if self.admissible is None or self.admissible(xn):
                     try:
                         Rn, extra_n = residual(xn)

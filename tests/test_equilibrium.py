@@ -95,3 +95,40 @@ def test_steady_balance_includes_the_asperity_force():
         if lam == 1.0:   # without the asperities the film alone must carry W: a thinner film
             eq0 = steady_equilibrium(smooth, W, omega)
             assert eq0.film.hmin_m < eq.film.hmin_m
+
+
+def test_spherical_step_turns_the_tangential_part_about_the_cup_centre():
+    """spherical_step: |e'| = |e| + lam s_r exactly, e' turned by lam |s_t| / |e| in the plane
+    of e and s_t, and e' = e + lam s + O((lam |s|)^2 / |e|) (the Newton stays quadratic)."""
+    from hipmj.equilibrium import spherical_step
+    e = np.array([-18.2e-6, 21.4e-6, 4.7e-6])
+    s = np.array([5.15e-6, 0.58e-6, 6.88e-6])
+    u = e / np.linalg.norm(e)
+    s_r = s @ u
+    for lam in (1.0, 0.5, 1e-3):
+        x = spherical_step(e, s, lam)
+        assert abs(np.linalg.norm(x) - (np.linalg.norm(e) + lam * s_r)) < 1e-18
+        ang = np.arccos(np.clip(x @ e / (np.linalg.norm(x) * np.linalg.norm(e)), -1, 1))
+        assert ang == pytest.approx(lam * np.linalg.norm(s - s_r * u) / np.linalg.norm(e), rel=1e-7)
+        assert abs(np.linalg.det(np.column_stack((e, s, x)))) < 1e-30    # in the plane of e and s
+        assert np.linalg.norm(x - (e + lam * s)) <= (lam * np.linalg.norm(s)) ** 2 / np.linalg.norm(e)
+
+
+def test_elastic_start_of_the_default_run_converges_in_a_few_newton_steps():
+    """The default run's steady start (mom, 128 x 128, modified velocities, the gait's load at
+    t = 0: 500 N, 28 deg off the apex): the film wants the head 8 um along the wall (the
+    load's attitude) but only 0.13 um radially. With straight Cartesian steps and a Jacobian
+    differenced on the film's scale (tangential force changes below the solve's error) this
+    took 67 film solves, most of them failed line-search tries (session 10); in spherical
+    coordinates 4 iterations and 17 solves."""
+    from hipmj.config import load_config
+    from hipmj.simulate import bearing_deformation, prepare
+    cfg = load_config(overrides=("film.velocity_model='modified'", "output.rerun=false"))
+    P = prepare(cfg, initial=False)
+    W = P.loading.load(0.0) + P.hip.head_mass() * np.array(P.hip.gravity)
+    s = FilmSolver(cfg.geometry, cfg.fluid, cfg.grid, cfg.solver, "modified", False, cfg.contact,
+                   deformation=bearing_deformation(cfg))
+    eq = steady_equilibrium(s, W, P.loading.omega(0.0))
+    assert eq.relative_residual < 1e-6
+    assert eq.iterations <= 5
+    assert np.linalg.norm(eq.e_m) == pytest.approx(29.874e-6, abs=2e-9)   # measured 29.87409 um
