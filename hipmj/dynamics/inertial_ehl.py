@@ -56,8 +56,9 @@ from .inertial import InertialDynamics
 __all__ = ["InertialElasticDynamics"]
 
 #: relative residual of every stage's film step (TransientFilmStep.solve): the reference
-#: chain carries the deformation from step to step, so its solves are those of the massless
-#: mode (TransientFilmStep.cg_tol); 1e-4 and 1e-9 gave the same e to 1e-5 nm (tests/test_inertial_ehl.py setup)
+#: chain carries the deformation from step to step (TransientFilmStep.cg_tol, the class
+#: default; the massless mode solves to massless_ehl.STEP_CG_TOL); 1e-4 and 1e-9 gave the
+#: same e to 1e-5 nm (tests/test_inertial_ehl.py setup)
 STEP_TOL = 1e-7
 
 

@@ -65,6 +65,15 @@ PREDICT_SET = True
 #: relative PCG tolerance of the first solve of a step (at the predicted head position: its
 #: balance residual, ~1e-3 of the load, is far above what this tolerance changes)
 PREDICTOR_TOL = 1e-4
+#: relative residual (of the right-hand side's 2-norm) to which each step's complementarity
+#: problem is solved (TransientFilmStep.cg_tol; the class default is 1e-7). The force balance
+#: is the solve's constraint and holds exactly at any tolerance; this one sets how well the
+#: pressure field (and the cavitated set, whose nodes are freed by a residual above it) is
+#: resolved. Over the main job's first 1.2 s at 128 x 128 (goenka-booker, docs/bench_gait.md,
+#: session 11): 1e-7, 1e-6, 1e-5, 1e-4 give 4 726, 3 809, 2 898, 2 268 CG iterations and
+#: 1 309, 1 300, 1 230, 1 131 active-set passes; hmin, pmax and the mean friction the same to
+#: 2e-6 down to 1e-5, to 7e-6 at 1e-4
+STEP_CG_TOL = 1e-5
 
 
 def shear_force(r):
@@ -112,7 +121,7 @@ class MasslessElasticDynamics(MasslessDynamics):
 
     def make_step(self, solver):
         """The implicit film step (hipmj.dynamics.massless_mixed adds the asperities)."""
-        return TransientFilmStep(solver)
+        return TransientFilmStep(solver, cg_tol=STEP_CG_TOL)
 
     def _prepare_step(self, e, omega, p, dt, w):
         """The step's matrix at head position e and pressure p (the accepted state's, or with

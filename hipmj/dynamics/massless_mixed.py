@@ -14,7 +14,7 @@ import numpy as np
 
 from ..contact import asperity_model
 from ..reynolds.transient_mixed import MixedFilmStep
-from .massless_ehl import MasslessElasticDynamics
+from .massless_ehl import STEP_CG_TOL, MasslessElasticDynamics
 
 __all__ = ["MasslessMixedDynamics"]
 
@@ -28,7 +28,7 @@ class MasslessMixedDynamics(MasslessElasticDynamics):
         self._a_acc, self._a_old, self._a_x, self._load_w = (np.zeros(n0) for _ in range(4))
 
     def make_step(self, solver):
-        return MixedFilmStep(solver, asperity_model(self.cfg))
+        return MixedFilmStep(solver, asperity_model(self.cfg), cg_tol=STEP_CG_TOL)   # the smooth step's tolerance
 
     def _prepare_step(self, e, omega, p, dt, w):
         if w is None:
