@@ -22,6 +22,13 @@ def test_registry_names():
         get_deformation_model("fe-kernel")
 
 
+def _exact(g):
+    """The half-space operator of CoCrMo on CoCrMo with the kernel stored in float64 (the
+    exact operator; the default float32 storage is tested against it below)."""
+    from hipmj.elastic import HalfSpaceOperator
+    return HalfSpaceOperator(g, RC, Bearing(material="mom").reduced_modulus_Pa, kernel_dtype=np.float64)
+
+
 def _check_direct_sum(op, g, level, rng):
     """op.apply of a random rim-zero pressure on `level` == the direct sum of the influence
     coefficients, to 1e-12 relative; returns (ni, nj, w workspace)."""
@@ -40,7 +47,7 @@ def test_dense_small_levels_equal_direct_sum():
     transform path) and the levels above it (the transform) both == dense direct summation
     of the influence coefficients, to 1e-12 relative, on the 32 x 32 grid (33 x 33 nodes, 4 levels)."""
     g = CupGrid.full_depth(32, 32)
-    op = get_deformation_model("half-space").build(g, RC, Bearing(material="mom"))
+    op = _exact(g)
     sizes = [op.size(l) for l in range(op.levels)]
     assert min(sizes) <= DENSE_MAX_NODES < max(sizes)     # both paths are checked
     rng = np.random.default_rng(3)
@@ -55,7 +62,7 @@ def test_fft_apply_equals_direct_sum_every_level(backend, n_theta):
     number of theta nodes) == dense direct summation, to 1e-12 relative (the small levels,
     at most DENSE_MAX_NODES nodes, by their dense matrix: test_dense_small_levels_equal_direct_sum)."""
     g = CupGrid.full_depth(n_theta, 24)
-    op = get_deformation_model("half-space").build(g, RC, Bearing(material="mom"))
+    op = _exact(g)
     op.backend = backend
     rng = np.random.default_rng(1)
     for level in range(op.levels):
@@ -79,8 +86,8 @@ def test_banded_high_frequencies_keep_the_operator_to_its_tolerance():
     entry (its results are those of the exact operator)."""
     from hipmj.elastic.operators import BAND_TOL
     g = CupGrid(128, 128, math.pi / 4, 1)
-    banded = HalfSpaceOperator(g, RC, E_STAR)
-    exact = HalfSpaceOperator(g, RC, E_STAR, band_tol=0.0)
+    banded = HalfSpaceOperator(g, RC, E_STAR, kernel_dtype=np.float64)
+    exact = HalfSpaceOperator(g, RC, E_STAR, band_tol=0.0, kernel_dtype=np.float64)
     assert exact.band_fraction() == 1.0
     assert 0.3 < banded.band_fraction() < 0.5
     assert HalfSpaceOperator(CupGrid(64, 64, math.pi / 4, 1), RC, E_STAR).band_fraction() == 1.0
@@ -94,6 +101,32 @@ def test_banded_high_frequencies_keep_the_operator_to_its_tolerance():
         exact.apply(0, p.ravel(), w0)
         banded.apply(0, p.ravel(), w1)
         assert np.abs(w1 - w0).max() < BAND_TOL * np.abs(w0).max()
+
+
+@pytest.mark.parametrize("n", [32, 128])
+def test_float32_kernel_storage_moves_w_by_less_than_its_bound(n):
+    """The default storage of the transformed kernel (operators.KERNEL_DTYPE, float32) against
+    float64 on every level (the transform and the dense small levels, built from it): a
+    random and a Hertz-like pressure, |w32 - w64| < KERNEL_F32_ERROR max |w64| (measured
+    <= 8.7e-9), and the kernel's memory halved."""
+    from hipmj.elastic.operators import KERNEL_DTYPE, KERNEL_F32_ERROR
+    assert np.dtype(KERNEL_DTYPE) == np.float32
+    g = CupGrid(n, n, math.pi / 4, 1)
+    op32 = get_deformation_model("half-space").build(g, RC, Bearing(material="mom"))
+    op64 = _exact(g)
+    assert op32.memory_bytes() < 0.51 * op64.memory_bytes()
+    rng = np.random.default_rng(7)
+    for level in range(op64.levels):
+        ni, nj = int(g.ni[level]), int(g.nj[level])
+        th = np.linspace(0.0, 1.0, ni)[:, None]
+        ph = np.linspace(0.0, 1.0, nj)[None, :]
+        hertz = 5e7 * np.sqrt(np.clip(1.0 - ((th - 0.45) ** 2 + (ph - 0.55) ** 2) / 0.04, 0.0, None))
+        for p in (_rim_zero(rng.random((ni, nj)) * 1e7), hertz):
+            w32, w64 = np.empty(ni * nj), np.empty(ni * nj)
+            op32.apply(level, p.ravel(), w32)
+            op64.apply(level, p.ravel(), w64)
+            err = np.abs(w32 - w64).max() / np.abs(w64).max()
+            assert 0.0 < err < KERNEL_F32_ERROR      # rounded (not the same), within the bound
 
 
 def test_rigid_and_column():

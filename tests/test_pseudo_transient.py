@@ -52,8 +52,11 @@ def test_synovial_balance_holds_to_its_tolerance():
     node). The force balance fluid + friction + load = 0, integrated again from the returned
     film, to the balance tolerance 1e-6 of the load; the film's steady residual at or below the
     continuation's stall bound (1e-5; the solver tolerance 1e-8 where it gets there); the head
-    where E_SYNOVIAL_64 (the film tests below) says, to 5 pm (dF/de ~ 1e9 N/m: 1e-6 of the
-    load). Measured: 952 film solves, |de| ~ 1e-16 m from E_SYNOVIAL_64, residual 3.5e-8."""
+    where E_SYNOVIAL_64 (the film tests below) says, to 20 pm: the balance itself fixes e to
+    0.5 pm (dF/de ~ 1e9 N/m: 1e-6 of the load), but the continuation stops at its stall bound,
+    where the path taken matters (the float32 kernel storage, which moves the deformation by
+    1e-8 of itself, moved e by 7.3 pm; session 10's float64 kernel gave 1e-16 m).
+    Measured (session 10, float64 kernel): 952 film solves, residual 3.5e-8."""
     from hipmj.api import equilibrium
     from hipmj.reynolds.pseudo_transient import STALL_TOL
     cfg = load_config(overrides=("grid.n_theta=64", "grid.n_phi=64", "bearing.material='mom'",
@@ -67,7 +70,7 @@ def test_synovial_balance_holds_to_its_tolerance():
     assert eq.relative_residual <= 1e-6
     assert eq.film.residual <= STALL_TOL
     assert eq.film.hmin_m > 0.0
-    assert np.linalg.norm(eq.e_m - E_SYNOVIAL_64) < 5e-12
+    assert np.linalg.norm(eq.e_m - E_SYNOVIAL_64) < 2e-11
 
 
 @pytest.mark.slow

@@ -115,6 +115,20 @@ DENSE_MAX_NODES = 100
 #: grid's discretisation error (scripts/bench_elastic.py measures both)
 BAND_TOL = 1e-8
 
+#: the storage type of the transformed kernel (keo and the bands; the FFTs, the sums and w
+#: stay float64): float32 halves the kernel's memory (2.0 instead of 3.9 MB at 128 x 128),
+#: which the theta sums stream once per apply; its rounding (2^-24 per entry) moves w by less
+#: than KERNEL_F32_ERROR of its largest value (tests/test_elastic.py), 200 times below the
+#: elastic steps' CG tolerance (massless_ehl.STEP_CG_TOL) and far below the film's
+#: discretisation error. `hipmj compare` runs both models in parallel processes, which on the
+#: 2-core machine slow each other by 1.5x (shared cache and memory bandwidth): there the
+#: float32 kernel takes 8 % less wall per model (docs/bench_gait.md, session 11). float64
+#: gives the exact operator (the 1e-12 direct-sum tests).
+KERNEL_DTYPE = np.float32
+#: the bound on float32 storage's effect on w, relative to max |w| (measured on every level
+#: of 32 to 256: at most 8.7e-9)
+KERNEL_F32_ERROR = 5e-8
+
 
 def band_widths(khat: np.ndarray, tol: float):
     """Per frequency f the band b_f: the largest |i - k| with |K_f(i, k)| > tol * max_i
@@ -161,12 +175,16 @@ class HalfSpaceOperator(DeformationOperator):
     BACKENDS = ("numba", "numpy-blas")
 
     def __init__(self, grid, Rc_m: float, E_star_Pa: float, backend: str = "numba",
-                 band_tol: float = BAND_TOL):
+                 band_tol: float = BAND_TOL, kernel_dtype=KERNEL_DTYPE):
         super().__init__(grid)
         if backend not in self.BACKENDS:
             raise ValueError(f"backend must be one of {self.BACKENDS}, got {backend!r}")
         if not (0.0 <= band_tol < 1e-3):
             raise ValueError(f"band_tol must lie in [0, 1e-3), got {band_tol!r}")
+        kernel_dtype = np.dtype(kernel_dtype)
+        if kernel_dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
+            raise ValueError(f"kernel_dtype must be float32 or float64, got {kernel_dtype}")
+        self.kernel_dtype = kernel_dtype
         self.backend = backend
         self.band_tol = float(band_tol)
         self.Rc_m = float(Rc_m)
@@ -197,7 +215,7 @@ class HalfSpaceOperator(DeformationOperator):
             # is cheaper than the even and odd parts (2 b + 1 < h products per row)
             band, f0 = band_widths(khat, self.band_tol)
             # frequencies f < f0: even and odd parts in theta (kernels.theta_sum_even_odd)
-            keo = np.empty((f0, h, ni))
+            keo = np.empty((f0, h, ni), kernel_dtype)
             mirror = khat[:f0, :, ni - 1:ni - 1 - m:-1]   # K_f(i, ni-1-k), k < m
             keo[:, :, :m] = 0.5 * (khat[:f0, :, :m] + mirror)
             keo[:, :, h:] = 0.5 * (khat[:f0, :, :m] - mirror)
@@ -206,7 +224,7 @@ class HalfSpaceOperator(DeformationOperator):
             # frequencies f >= f0: the band |i - k| <= b of every row (kernels.theta_sum_banded)
             ptr = np.zeros(F + 1, np.int64)
             ptr[f0 + 1:] = np.cumsum(ni * (2 * band[f0:] + 1))
-            vals = np.zeros(int(ptr[-1]))
+            vals = np.zeros(int(ptr[-1]), kernel_dtype)
             for f in range(f0, F):
                 b = int(band[f])
                 width = 2 * b + 1
