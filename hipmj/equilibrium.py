@@ -279,8 +279,9 @@ def balance_in_clearance(residual, e, R, extra, c: float, tol_N: float, max_iter
     no step closing more than 90 % of the remaining radial gap, backtracking that keeps
     |e| < c and treats a failed film solve as a failed try. Elastic surfaces
     (`film_scale_m`: the film plus the deformation, m): that scale replaces the rigid gap
-    and |e| may exceed c (the rigid gap closes by the elastic approach), and each step is
-    taken in spherical coordinates (`spherical_step`). Raises NewtonFailure."""
+    and |e| may exceed c (the rigid gap closes by the elastic approach), each step is taken
+    in spherical coordinates (`spherical_step`) and the Jacobian differenced along e's radial
+    and tangential directions (`_spherical_jacobian`). Raises NewtonFailure."""
 
     def gap_of(x):
         return film_scale_m if film_scale_m is not None else c - np.linalg.norm(x)

@@ -9,9 +9,8 @@ between calls and refreshed when Newton stalls or progresses poorly).
 Each iteration: the Newton step s = -J^-1 R, then the first of lam = l0, l0/2, l0/4, ...
 (at most `max_halvings` tries) whose trial point x_t (x + lam s, or the caller's `retract`)
 is admissible and lowers the residual, |R(x_t)| < (1 - decrease * lam) |R(x)|, or once
-lam < min_lam. It stops when
-|R| <= tol (checked before each iteration). A failure raises `NewtonFailure`, which each
-caller turns into its own error with its own message.
+lam < min_lam. It stops when |R| <= tol (checked before each iteration). A failure raises
+`NewtonFailure`, which each caller turns into its own error with its own message.
 """
 from __future__ import annotations
 

@@ -169,7 +169,9 @@ class HalfSpaceOperator(DeformationOperator):
 
     backend: "numba" (the theta sum as one numba loop; the default: measured fastest,
     scripts/bench_elastic.py) or "numpy-blas" (the same sum as a batched BLAS matmul with
-    four right-hand sides per frequency, twice the products).
+    four right-hand sides per frequency, twice the products; with the float32 kernel numpy
+    converts it to float64 per call, an allocation). kernel_dtype: the storage of the
+    transformed kernel (KERNEL_DTYPE).
     """
 
     BACKENDS = ("numba", "numpy-blas")
