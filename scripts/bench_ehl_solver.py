@@ -1,14 +1,16 @@
 """Coupled EHL film solve against the rigid solve on the same grid and state.
 
     PYTHONPATH=. python3 scripts/bench_ehl_solver.py [--n 64 128 256] [--mu 0.5 0.0025]
-        [--material mom] [--gap-um -0.5]
+        [--material mom] [--gap-um -0.5] [--repeat 5]
 
 Rows: grid, viscosity, rigid cold/warm solve time and cycles, elastic cold/warm time and
 cycles, the per-cycle convergence factor (geometric mean of the residual history of the
 coupled problem, w recomputed from the final p each cycle), deformation applies and work
 units, force, pmax, hmin, max deformation. The state: e = (c + gap) along the cup apex,
 omega = 1.5 rad/s about grid z; the rigid row at e = min(c + gap, 0.9 c). A warm solve re-solves at e (1 + 1e-4) from the previous
-pressure (as the time stepper does).
+pressure (as the time stepper does). Each time is the fastest of `--repeat` solves, the rigid
+and the elastic ones alternating (single timings on a shared machine spread by 2x);
+elastic_over_rigid_cold is the issue's ratio.
 """
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ def timed(solver, state, warm):
     return time.perf_counter() - t, r
 
 
-def row(n, mu, material, gap_m, omega=1.5):
+def row(n, mu, material, gap_m, omega=1.5, repeat=5):
     geo = Geometry()
     b = Bearing(material=material)
     A = cup_apex(math.pi / 4)
@@ -52,22 +54,32 @@ def row(n, mu, material, gap_m, omega=1.5):
     rig = FilmSolver(geo, Fluid(mu_Pas=mu), GridSpec(n, n), SolverOptions())
     timed(rig, rs, False)   # compile / warm caches
     out["rigid_e_over_c"] = er / geo.c_m
-    out["rigid_cold_s"], r = timed(rig, rs, False)
-    out["rigid_cycles"] = r.cycles
-    out["rigid_warm_s"], r = timed(rig, rs2, True)
     t = time.perf_counter()
     build = lambda g: get_deformation_model(b.deformation_model).build(g, geo.Rc_m, b)
     el = FilmSolver(geo, Fluid(mu_Pas=mu), GridSpec(n, n), SolverOptions(), deformation=build)
     out["operator_build_s"] = time.perf_counter() - t
     try:
         timed(el, st, False)
-        out["elastic_cold_s"], r = timed(el, st, False)
-        out["elastic_cycles"] = r.cycles
-        out["conv_factor"] = conv_factor(el.residual_history, r.cycles)
+        # the rigid and the elastic solves alternate, `repeat` times each: every time is the
+        # fastest of its repeats, so that both see the same state of a shared machine
+        best = dict(rigid_cold_s=math.inf, rigid_warm_s=math.inf, elastic_cold_s=math.inf, elastic_warm_s=math.inf)
+        for _ in range(repeat):
+            for key, solver, state, warm in (("rigid_cold_s", rig, rs, False), ("rigid_warm_s", rig, rs2, True),
+                                             ("elastic_cold_s", el, st, False), ("elastic_warm_s", el, st2, True)):
+                dt, res = timed(solver, state, warm)
+                best[key] = min(best[key], dt)
+                if key == "rigid_cold_s":
+                    out["rigid_cycles"] = res.cycles
+                elif key == "elastic_cold_s":
+                    r = res
+                    out["elastic_cycles"] = r.cycles
+                    out["conv_factor"] = conv_factor(el.residual_history, r.cycles)
+                elif key == "elastic_warm_s":
+                    out["elastic_warm_cycles"] = res.cycles
+        out.update(best)
+        out["elastic_over_rigid_cold"] = best["elastic_cold_s"] / best["rigid_cold_s"]
         out["applies"] = r.deformation_applies
         out["work_units"] = r.work_units
-        out["elastic_warm_s"], r2 = timed(el, st2, True)
-        out["elastic_warm_cycles"] = r2.cycles
         out.update(F_N=float(np.linalg.norm(r.force_N)), pmax_MPa=r.pmax_Pa / 1e6, hmin_nm=r.hmin_m * 1e9,
                    wmax_um=r.max_deformation_m * 1e6)
     except HipmjError as ex:
@@ -81,8 +93,9 @@ if __name__ == "__main__":
     ap.add_argument("--mu", type=float, nargs="+", default=[0.5, 0.0025])
     ap.add_argument("--material", default="mom")
     ap.add_argument("--gap-um", type=float, default=-0.5)
+    ap.add_argument("--repeat", type=int, default=5, help="solves per time (the fastest is reported)")
     a = ap.parse_args()
     for n in a.n:
         for mu in a.mu:
-            r = row(n, mu, a.material, a.gap_um * 1e-6)
+            r = row(n, mu, a.material, a.gap_um * 1e-6, repeat=a.repeat)
             print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()), flush=True)

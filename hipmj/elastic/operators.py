@@ -103,8 +103,10 @@ def column_compliance(E_Pa: float, nu: float, t_m: float) -> float:
 #: levels with at most this many nodes apply the half-space operator as a dense matrix
 #: (HalfSpaceOperator): below it the transform path's fixed cost (two FFT calls, copies)
 #: is most of an apply (measured at 128 x 128, shared 2-core machine: 16-17 us per apply
-#: on the 5 x 5 and 9 x 9 levels, ~300 applies per solve, against ~1-2 us dense)
-DENSE_MAX_NODES = 100
+#: on the 5 x 5 and 9 x 9 levels, ~300 applies per solve, against ~1-2 us dense; session 11,
+#: the 17 x 17 level (289 nodes, 0.67 MB dense): 55-71 us by the transform, 25-36 us dense;
+#: the 33 x 33 level stays a transform, 96-127 us against 345-364 us dense)
+DENSE_MAX_NODES = 300
 
 
 #: the band tolerance of the half-space kernel: per phi frequency f the theta kernel K_f(i, k)

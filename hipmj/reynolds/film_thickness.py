@@ -36,11 +36,15 @@ class FilmField:
         self.dhdt = np.zeros(n)
         self.w = np.zeros(n)
         self.has_w = False   # True once a deformation (or other added field) is in use
+        g = grid
+        # the grid's arrays of the fill kernels, gathered once (the FAS refills a level ~300
+        # times per elastic solve)
+        self._grid_args = (g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset, g.sin_theta, g.cos_theta,
+                           g.sin_theta_half, g.cos_theta_half, g.sin_phi, g.cos_phi, g.sin_phi_half,
+                           g.cos_phi_half)
 
     def _args(self):
-        g = self.grid
-        return (g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset, g.sin_theta, g.cos_theta,
-                g.sin_theta_half, g.cos_theta_half, g.sin_phi, g.cos_phi, g.sin_phi_half, g.cos_phi_half)
+        return self._grid_args
 
     def fill(self, e_m: np.ndarray, v_mps: np.ndarray):
         """h, dh/dt on every level for eccentricity e (m) and head-centre velocity v (m/s)."""

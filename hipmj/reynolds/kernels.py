@@ -961,9 +961,11 @@ def inject(oF, njF, oC, niC, njC, p):
 
 @njit(cache=True)
 def add_into(o, n, a, b, out):
-    """out = a + b on [o, o + n)."""
-    for k in range(o, o + n):
-        out[k] = a[k] + b[k]
+    """out = a + b on [o, o + n) (through views: a flat index k from o keeps numba's
+    negative-index test and LLVM from vectorising, 30 us against 2.6 us at 65 x 65)."""
+    av, bv, ov = a[o:o + n], b[o:o + n], out[o:o + n]
+    for k in range(n):
+        ov[k] = av[k] + bv[k]
 
 
 # --------------------------------------------------------------------------- EHL: small epsilon
