@@ -253,22 +253,22 @@ def spherical_step(e, step, lam: float) -> np.ndarray:
     return r_new * (np.cos(ang) * u + np.sin(ang) * (s_t / st))
 
 
-def _spherical_jacobian(residual, e, R0, d_radial_m: float) -> np.ndarray:
-    """dR/de (N/m, grid frame) by forward differences along e's own radial and two
-    tangential directions: the radial step d_radial_m on the film's scale, the tangential
-    steps 1e-4 |e| (they turn the load's direction by 1e-4 rad, a force change far above
-    the film solve's tolerance; a step on the film's scale would change the force by less
-    than the solve's error)."""
-    r = float(np.linalg.norm(e))
-    u = e / r
+def _fd_jacobian(residual, e, R0, basis, steps) -> np.ndarray:
+    """dR/de (N/m, grid frame) by forward differences along the orthonormal columns of
+    `basis` with the steps `steps` (m)."""
+    J_local = np.empty((3, 3))
+    for k, d in enumerate(steps):
+        Rk, _ = residual(e + d * basis[:, k])
+        J_local[:, k] = (Rk - R0) / d
+    return J_local @ basis.T
+
+
+def _radial_basis(e) -> np.ndarray:
+    """An orthonormal basis (columns) whose first column is e's direction."""
+    u = e / float(np.linalg.norm(e))
     t1 = np.cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
     t1 /= np.linalg.norm(t1)
-    B = np.column_stack((u, t1, np.cross(u, t1)))      # orthonormal, columns u, t1, t2
-    J_local = np.empty((3, 3))
-    for k, d in enumerate((d_radial_m, 1e-4 * r, 1e-4 * r)):
-        Rk, _ = residual(e + d * B[:, k])
-        J_local[:, k] = (Rk - R0) / d
-    return J_local @ B.T
+    return np.column_stack((u, t1, np.cross(u, t1)))
 
 
 def balance_in_clearance(residual, e, R, extra, c: float, tol_N: float, max_iter: int = 60,
@@ -281,22 +281,20 @@ def balance_in_clearance(residual, e, R, extra, c: float, tol_N: float, max_iter
     (`film_scale_m`: the film plus the deformation, m): that scale replaces the rigid gap
     and |e| may exceed c (the rigid gap closes by the elastic approach), each step is taken
     in spherical coordinates (`spherical_step`) and the Jacobian differenced along e's radial
-    and tangential directions (`_spherical_jacobian`). Raises NewtonFailure."""
+    and tangential directions. Raises NewtonFailure."""
 
     def gap_of(x):
         return film_scale_m if film_scale_m is not None else c - np.linalg.norm(x)
 
     def jacobian(x, R0, _J_prev):
-        if film_scale_m is not None:
-            return _spherical_jacobian(residual, x, R0, 1e-4 * film_scale_m)
-        d = 1e-4 * gap_of(x)
-        J = np.empty((3, 3))
-        for k in range(3):
-            xp = x.copy()
-            xp[k] += d
-            Rk, _ = residual(xp)
-            J[:, k] = (Rk - R0) / d
-        return J
+        if film_scale_m is None:
+            d = 1e-4 * gap_of(x)
+            return _fd_jacobian(residual, x, R0, np.eye(3), (d, d, d))
+        # elastic: along e's radial direction on the film's scale, along the two tangential
+        # ones by 1e-4 |e| (a turn of the load's direction by 1e-4 rad: a step on the film's
+        # scale would change the tangential force by less than the film solve's error)
+        r = float(np.linalg.norm(x))
+        return _fd_jacobian(residual, x, R0, _radial_basis(x), (1e-4 * film_scale_m, 1e-4 * r, 1e-4 * r))
 
     def first_lam(x, step):
         # never let one step close more than 90 % of the remaining radial gap (tangential

@@ -39,21 +39,17 @@ class FilmField:
         g = grid
         # the grid's arrays of the fill kernels, gathered once (the FAS refills a level ~300
         # times per elastic solve)
-        self._grid_args = (g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset, g.sin_theta, g.cos_theta,
-                           g.sin_theta_half, g.cos_theta_half, g.sin_phi, g.cos_phi, g.sin_phi_half,
-                           g.cos_phi_half)
-
-    def _args(self):
-        return self._grid_args
+        self._args = (g.ni, g.nj, g.node_offset, g.theta_offset, g.phi_offset, g.sin_theta, g.cos_theta,
+                      g.sin_theta_half, g.cos_theta_half, g.sin_phi, g.cos_phi, g.sin_phi_half, g.cos_phi_half)
 
     def fill(self, e_m: np.ndarray, v_mps: np.ndarray):
         """h, dh/dt on every level for eccentricity e (m) and head-centre velocity v (m/s)."""
-        K.fill_film(self.grid.levels, *self._args(), self.c_m, e_m, v_mps, self.w, self.has_w,
+        K.fill_film(self.grid.levels, *self._args, self.c_m, e_m, v_mps, self.w, self.has_w,
                     self.h_node, self.h_theta, self.h_phi, self.dhdt)
 
     def fill_level(self, level: int, e_m: np.ndarray, v_mps: np.ndarray):
         """h, dh/dt on one level (after its part of w changed)."""
-        K.fill_film_level(level, *self._args(), self.c_m, e_m, v_mps, self.w, self.has_w,
+        K.fill_film_level(level, *self._args, self.c_m, e_m, v_mps, self.w, self.has_w,
                           self.h_node, self.h_theta, self.h_phi, self.dhdt)
 
     def level(self, name: str, level: int = 0) -> np.ndarray:

@@ -103,12 +103,18 @@ def _operator_row(e, w, nn, s, c, xc, xe, xw, j):
             - nn[j] * xc[j + 1] - s[j] * xc[j - 1])
 
 
-@njit(cache=True)
-def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
-    """y = (A + diag(creact)) x on the interior nodes of a level, 0 on the rim."""
+@njit(cache=True, inline="always")
+def _zero_rim_rows(o, n_i, n_j, y):
+    """y = 0 on the first and last theta rows of a level (the rim along phi)."""
     for j in range(n_j):
         y[o + j] = 0.0
         y[o + (n_i - 1) * n_j + j] = 0.0
+
+
+@njit(cache=True)
+def apply_operator(o, n_i, n_j, aE, aW, aN, aS, creact, x, y):
+    """y = (A + diag(creact)) x on the interior nodes of a level, 0 on the rim."""
+    _zero_rim_rows(o, n_i, n_j, y)
     for i in range(1, n_i - 1):
         base = o + i * n_j
         e, w, nn, s = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j]
@@ -189,9 +195,7 @@ def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, x, b, r):
     """r = b - (A + diag(creact) + cphi T + cth T_theta) x on the interior (T: the along-phi
     neighbours; cth[idx]: the face between rows i and i + 1 at node idx of row i), 0 on the
     rim."""
-    for j in range(n_j):
-        r[o + j] = 0.0
-        r[o + (n_i - 1) * n_j + j] = 0.0
+    _zero_rim_rows(o, n_i, n_j, r)
     for i in range(1, n_i - 1):
         base = o + i * n_j
         e, w, nn, s = aE[base:base + n_j], aW[base:base + n_j], aN[base:base + n_j], aS[base:base + n_j]
@@ -209,9 +213,7 @@ def residual_into(o, n_i, n_j, aE, aW, aN, aS, creact, cphi, cth, x, b, r):
 @njit(cache=True)
 def restrict_full_weighting(oF, njF, oC, niC, njC, rF, bC):
     """bC = full weighting of rF on the interior coarse nodes, 0 on the coarse rim."""
-    for J in range(njC):
-        bC[oC + J] = 0.0
-        bC[oC + (niC - 1) * njC + J] = 0.0
+    _zero_rim_rows(oC, niC, njC, bC)
     for I in range(1, niC - 1):
         bc = bC[oC + I * njC:oC + (I + 1) * njC]
         f0 = oF + (2 * I) * njF
